@@ -1,0 +1,567 @@
+"""Scenario specification: frozen, validated, typed parameter dataclasses.
+
+Every field carries its SI unit in the comment beside it and, where it comes from the paper
+(Costantini, de Angelis, Giulietti, Drones 2025, 9(8), 559), the table or section it comes
+from. Frames: Earth NED, body FRD. The structural frame (STA aft, BL starboard, WL up) is used
+only for the layout data of Table 1 and Section 3.1 and converted once, here, to body axes
+relative to the centre of gravity.
+
+A bad value raises :class:`ScenarioError` naming the field, the value and the reason.
+Derived quantities (M, Sigma, inertia inverse, body-frame positions) are computed once in
+``__post_init__`` and stored on the frozen instance.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+G0 = 9.80665  # standard gravity [m/s^2]
+
+
+class ScenarioError(ValueError):
+    """A scenario value was refused. ``field`` is the dotted path, ``value`` what was given."""
+
+    def __init__(self, field_name: str, value: Any, reason: str):
+        self.field = field_name
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field_name} = {value!r}: {reason}")
+
+
+# --------------------------------------------------------------------------- helpers
+def _set(obj, name, value):
+    object.__setattr__(obj, name, value)
+
+
+def _vec(obj, name: str, n: int) -> np.ndarray:
+    """Coerce field ``name`` to a read-only float array of length n, or refuse it."""
+    raw = getattr(obj, name)
+    try:
+        arr = np.array(raw, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ScenarioError(name, raw, f"expected {n} numbers") from None
+    if arr.size == 1 and n > 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ScenarioError(name, raw, f"expected {n} numbers, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioError(name, raw, "must be finite")
+    arr.setflags(write=False)
+    _set(obj, name, arr)
+    return arr
+
+
+def _num(obj, name: str, *, positive=False, nonneg=False, lo=None, hi=None, integer=False):
+    raw = getattr(obj, name)
+    if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)):
+        raise ScenarioError(name, raw, "expected a number")
+    val = float(raw)
+    if not math.isfinite(val):
+        raise ScenarioError(name, raw, "must be finite")
+    if integer:
+        if val != int(val):
+            raise ScenarioError(name, raw, "must be a whole number")
+        val = int(val)
+    if positive and not val > 0:
+        raise ScenarioError(name, raw, "must be positive")
+    if nonneg and val < 0:
+        raise ScenarioError(name, raw, "must be non-negative")
+    if lo is not None and val < lo:
+        raise ScenarioError(name, raw, f"must be >= {lo}")
+    if hi is not None and val > hi:
+        raise ScenarioError(name, raw, f"must be <= {hi}")
+    _set(obj, name, val)
+    return val
+
+
+def _choice(obj, name: str, choices):
+    raw = getattr(obj, name)
+    if raw not in choices:
+        raise ScenarioError(name, raw, f"must be one of {sorted(choices)}")
+    return raw
+
+
+def structural_to_body(sta_bl_wl, cg_sta_bl_wl) -> np.ndarray:
+    """Structural (STA aft, BL starboard, WL up) -> body FRD relative to the CG [m]."""
+    p = np.asarray(sta_bl_wl, dtype=float)
+    cg = np.asarray(cg_sta_bl_wl, dtype=float)
+    d = p - cg
+    return np.stack([-d[..., 0], d[..., 1], -d[..., 2]], axis=-1)
+
+
+# --------------------------------------------------------------------------- physical parts
+@dataclass(frozen=True)
+class VehicleParams:
+    """One multirotor (Table 1). Structural-frame positions [STA, BL, WL] in metres."""
+
+    mass: float  # m [kg], Table 1
+    inertia_diag: Any  # [J11, J22, J33] [kg m^2], Table 1
+    inertia_products: Any  # [J12, J13, J23] = integral xy dm etc. [kg m^2], Table 1
+    cg: Any  # [STA, BL, WL] of the CG [m], Table 1
+    cp: Any  # [STA, BL, WL] of the centre of pressure [m], Table 1
+    drag_area: Any  # flat-plate areas [A1, A2, A3] facing body x, y, z [m^2], Table 1
+    hook: Any  # [STA, BL, WL] of the cable hook point H [m], Table 1
+    sensor: Any = (0.0, 0.0, 0.15)  # [STA, BL, WL] of the on-board computer [m], Sec. 3.1
+
+    def __post_init__(self):
+        _num(self, "mass", positive=True)
+        jd = _vec(self, "inertia_diag", 3)
+        jp = _vec(self, "inertia_products", 3)
+        for nm in ("cg", "cp", "drag_area", "hook", "sensor"):
+            _vec(self, nm, 3)
+        if np.any(self.drag_area < 0):
+            raise ScenarioError("drag_area", self.drag_area.tolist(), "areas must be non-negative")
+        # Products of inertia enter the tensor with a minus sign: J = [[J11,-J12,-J13],...].
+        J = np.array([[jd[0], -jp[0], -jp[1]], [-jp[0], jd[1], -jp[2]], [-jp[1], -jp[2], jd[2]]])
+        eig = np.linalg.eigvalsh(J)
+        if np.any(eig <= 0):
+            raise ScenarioError("inertia_diag", jd.tolist(), "inertia tensor is not positive definite")
+        if not (eig[0] + eig[1] >= eig[2] - 1e-9):
+            raise ScenarioError("inertia_diag", jd.tolist(), "principal moments violate the triangle inequality")
+        J.setflags(write=False)
+        Jinv = np.linalg.inv(J)
+        Jinv.setflags(write=False)
+        _set(self, "J", J)  # full inertia tensor, body axes [kg m^2]
+        _set(self, "J_inv", Jinv)
+        for nm in ("cp", "hook", "sensor"):
+            b = structural_to_body(getattr(self, nm), self.cg)
+            b.setflags(write=False)
+            _set(self, f"{nm}_b", b)  # position relative to CG in body FRD [m]
+
+
+@dataclass(frozen=True)
+class RotorParams:
+    """Propeller blade and the quadratic control model (Table 1, Section 3.1)."""
+
+    n_blades: int  # n_b, Table 1
+    radius: float  # R [m], Table 1
+    chord_mean: float  # mean aerodynamic chord [m], Table 1
+    chord_75: float  # chord at 75 % R [m], Table 1
+    lift_slope: float  # a [1/rad], Table 1
+    precone: float  # a_0 [rad], Table 1
+    theta_root: float  # theta_0 root pitch [rad], Table 1
+    theta_twist: float  # theta_t total (linear) twist, tip minus root [rad], Table 1
+    kT_up: float  # quadratic thrust coefficient, upper rotors [N/(rad/s)^2], Sec. 3.1
+    kT_down: float  # quadratic thrust coefficient, lower rotors [N/(rad/s)^2], Sec. 3.1
+    kQ: float  # quadratic torque coefficient [N m/(rad/s)^2], Sec. 3.1
+    rho_ref: float  # reference density of kT, kQ [kg/m^3], Sec. 3.1
+    cd0: float = 0.010  # profile drag coefficient (not in the paper) [-]
+    induced_power_factor: float = 1.15  # kappa (not in the paper) [-]
+    tip_loss: bool = True  # Prandtl-style B = 1 - sqrt(2 CT)/N_b
+    coax_lower_from_upper: float = 1.0  # fraction of upper inflow seen by the lower rotor
+    coax_upper_from_lower: float = 0.6  # fraction of lower inflow seen by the upper rotor
+    omega_min: float = 10.0  # below this shaft speed T = Q = 0 [rad/s]
+
+    def __post_init__(self):
+        _num(self, "n_blades", positive=True, integer=True)
+        for nm in ("radius", "chord_mean", "chord_75", "lift_slope", "kT_up", "kT_down", "kQ", "rho_ref"):
+            _num(self, nm, positive=True)
+        for nm in ("precone", "theta_root", "theta_twist"):
+            _num(self, nm, lo=-math.pi / 2, hi=math.pi / 2)
+        _num(self, "cd0", nonneg=True)
+        _num(self, "induced_power_factor", lo=1.0)
+        _num(self, "coax_lower_from_upper", nonneg=True, hi=2.0)
+        _num(self, "coax_upper_from_lower", nonneg=True, hi=2.0)
+        _num(self, "omega_min", nonneg=True)
+        if self.chord_mean >= self.radius:
+            raise ScenarioError("chord_mean", self.chord_mean, "chord must be smaller than the radius")
+        _set(self, "disc_area", math.pi * self.radius**2)  # A [m^2]
+        _set(self, "solidity", self.n_blades * self.chord_mean / (math.pi * self.radius))  # sigma
+
+
+@dataclass(frozen=True)
+class RotorLayout:
+    """Positions and spin of the 8 rotors (Section 3.1). Rotors 1-4 upper, 5-8 lower; j+4 under j."""
+
+    sta: Any  # [m], 8 values
+    bl: Any  # [m], 8 values
+    wl: Any  # [m], 8 values
+    spin: Any  # +1 counter-clockwise seen from above, -1 clockwise; 8 values
+    upper: Any  # 1 for an upper rotor, 0 for a lower one; 8 values
+
+    def __post_init__(self):
+        for nm in ("sta", "bl", "wl", "spin", "upper"):
+            _vec(self, nm, 8)
+        if not np.all(np.isin(self.spin, (-1.0, 1.0))):
+            raise ScenarioError("spin", self.spin.tolist(), "each spin must be +1 (CCW) or -1 (CW)")
+        if not np.all(np.isin(self.upper, (0.0, 1.0))):
+            raise ScenarioError("upper", self.upper.tolist(), "each entry must be 0 or 1")
+        if abs(float(np.sum(self.spin))) > 0:
+            raise ScenarioError("spin", self.spin.tolist(), "spins must balance (as many CW as CCW)")
+
+    def positions_b(self, cg) -> np.ndarray:
+        """Rotor hub positions relative to the CG, body FRD [m], shape (8, 3)."""
+        return structural_to_body(np.stack([self.sta, self.bl, self.wl], axis=-1), cg)
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """ESC + brushless motor and the SBUS command window (Section 3.1)."""
+
+    tau: float  # tau_em, first-order lag [s], Sec. 3.1
+    sbus_min: int = 202  # zero throttle [counts], Sec. 3.1
+    sbus_max: int = 1802  # full throttle [counts], Sec. 3.1
+    omega_max: float = 400.0  # shaft speed at full throttle (not in the paper) [rad/s]
+
+    def __post_init__(self):
+        _num(self, "tau", positive=True)
+        _num(self, "sbus_min", integer=True, nonneg=True)
+        _num(self, "sbus_max", integer=True, positive=True)
+        _num(self, "omega_max", positive=True)
+        if self.sbus_max <= self.sbus_min:
+            raise ScenarioError("sbus_max", self.sbus_max, f"must exceed sbus_min = {self.sbus_min}")
+
+
+@dataclass(frozen=True)
+class PayloadParams:
+    """Point-mass load with sphere drag (Table 1)."""
+
+    mass: float  # m_l [kg]
+    drag_area: float  # A_l [m^2]
+    drag_coefficient: float  # C_dl [-]
+
+    def __post_init__(self):
+        _num(self, "mass", positive=True)
+        _num(self, "drag_area", nonneg=True)
+        _num(self, "drag_coefficient", nonneg=True)
+
+
+@dataclass(frozen=True)
+class CableParams:
+    """Massless visco-elastic cable (Table 1): f = K dL + C dL/dt along the cable, never pushing."""
+
+    length: float  # L [m]
+    stiffness: float  # K [N/m]
+    damping: float  # C [N s/m]
+
+    def __post_init__(self):
+        _num(self, "length", positive=True)
+        _num(self, "stiffness", positive=True)
+        _num(self, "damping", nonneg=True)
+
+
+@dataclass(frozen=True)
+class FormationParams:
+    """Prescribed mutual distance a (Lemma 1). Only a_x, a_y may be non-zero."""
+
+    a: Any  # [a_x, a_y, 0] [m]
+
+    def __post_init__(self):
+        a = _vec(self, "a", 3)
+        if a[2] != 0.0:
+            raise ScenarioError("formation.a", a.tolist(), "a_z must be 0 (Lemma 1)")
+        if np.hypot(a[0], a[1]) == 0.0:
+            raise ScenarioError("formation.a", a.tolist(), "|a| must be positive")
+
+
+@dataclass(frozen=True)
+class CTCGains:
+    """Diagonal gains of the Cooperative Transportation Controller (Section 3.3)."""
+
+    k_delta: Any  # K_delta diagonal [1/s^2]
+    k_eps: Any  # K_epsilon diagonal [1/s]
+    k_rho: Any  # K_rho diagonal [1/s^2]
+    k_sigma: Any  # K_sigma diagonal [1/s]
+    kz_scale: float = 1.0  # multiplies K_z = [K_delta K_eps] (Table 2's 0.8 / 1.2 cases)
+
+    def __post_init__(self):
+        for nm in ("k_delta", "k_eps", "k_rho", "k_sigma"):
+            v = _vec(self, nm, 3)
+            if np.any(v <= 0):
+                raise ScenarioError(f"gains.{nm}", v.tolist(), "gains must be positive")
+        _num(self, "kz_scale", positive=True)
+
+    @property
+    def K_z(self) -> np.ndarray:
+        """[K_delta K_eps] (3x6), scaled by kz_scale."""
+        return self.kz_scale * np.hstack([np.diag(self.k_delta), np.diag(self.k_eps)])
+
+    @property
+    def K_x(self) -> np.ndarray:
+        """[K_rho K_sigma] (3x6)."""
+        return np.hstack([np.diag(self.k_rho), np.diag(self.k_sigma)])
+
+
+# --------------------------------------------------------------------------- flight stack
+@dataclass(frozen=True)
+class PX4Params:
+    """PX4 multicopter position/attitude/rate parameters (PX4 names, SI units)."""
+
+    MPC_XY_P: float = 0.95
+    MPC_Z_P: float = 1.0
+    MPC_XY_VEL_P_ACC: float = 1.8
+    MPC_XY_VEL_I_ACC: float = 0.4
+    MPC_XY_VEL_D_ACC: float = 0.2
+    MPC_Z_VEL_P_ACC: float = 4.0
+    MPC_Z_VEL_I_ACC: float = 2.0
+    MPC_Z_VEL_D_ACC: float = 0.0
+    MPC_XY_VEL_MAX: float = 12.0  # [m/s]
+    MPC_Z_VEL_MAX_UP: float = 3.0  # [m/s]
+    MPC_Z_VEL_MAX_DN: float = 1.5  # [m/s]
+    MPC_XY_CRUISE: float = 5.0  # [m/s]
+    MPC_ACC_HOR: float = 3.0  # [m/s^2]
+    MPC_ACC_UP_MAX: float = 4.0  # [m/s^2]
+    MPC_ACC_DOWN_MAX: float = 3.0  # [m/s^2]
+    MPC_JERK_AUTO: float = 4.0  # [m/s^3]
+    MPC_TILTMAX_AIR: float = 45.0  # [deg]
+    MPC_THR_HOVER: float = 0.5  # [-]
+    MPC_THR_MIN: float = 0.12  # [-]
+    MPC_THR_MAX: float = 1.0  # [-]
+    MPC_THR_XY_MARG: float = 0.3  # [-]
+    MC_ROLL_P: float = 4.0  # [1/s]
+    MC_PITCH_P: float = 4.0  # [1/s]
+    MC_YAW_P: float = 2.8  # [1/s]
+    MC_YAW_WEIGHT: float = 0.4  # [-]
+    MC_ROLLRATE_MAX: float = 220.0  # [deg/s]
+    MC_PITCHRATE_MAX: float = 220.0  # [deg/s]
+    MC_YAWRATE_MAX: float = 200.0  # [deg/s]
+    MC_ROLLRATE_P: float = 0.15
+    MC_ROLLRATE_I: float = 0.2
+    MC_ROLLRATE_D: float = 0.003
+    MC_PITCHRATE_P: float = 0.15
+    MC_PITCHRATE_I: float = 0.2
+    MC_PITCHRATE_D: float = 0.003
+    MC_YAWRATE_P: float = 0.2
+    MC_YAWRATE_I: float = 0.1
+    MC_YAWRATE_D: float = 0.0
+    attitude_rate_hz: float = 200.0  # attitude loop rate [Hz]
+    rate_loop_hz: float = 200.0  # body-rate loop rate [Hz]
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            _num(self, f.name, nonneg=True)
+        for nm in ("MPC_TILTMAX_AIR",):
+            _num(self, nm, positive=True, hi=89.0)
+        if not 0 < self.MPC_THR_HOVER < 1:
+            raise ScenarioError("px4.MPC_THR_HOVER", self.MPC_THR_HOVER, "must lie in (0, 1)")
+        if self.MPC_THR_MIN >= self.MPC_THR_MAX:
+            raise ScenarioError("px4.MPC_THR_MIN", self.MPC_THR_MIN, "must be below MPC_THR_MAX")
+
+
+# --------------------------------------------------------------------------- environment
+@dataclass(frozen=True)
+class AtmosphereParams:
+    """ISA troposphere. Altitude h = field_elevation - z_NED."""
+
+    field_elevation: float = 0.0  # [m] above mean sea level
+    use_isa: bool = True  # False: constant density rho_const
+    rho_const: float = 1.225  # [kg/m^3], used when use_isa is False
+
+    def __post_init__(self):
+        _num(self, "field_elevation", lo=-500.0, hi=10000.0)
+        _num(self, "rho_const", positive=True)
+
+
+@dataclass(frozen=True)
+class WindParams:
+    """Disturbances beyond the paper; 'none' in tc1/tc2."""
+
+    kind: str = "none"  # none | constant | dryden | gust | dryden+constant
+    mean_ned: Any = (0.0, 0.0, 0.0)  # constant wind velocity, NED [m/s]
+    turbulence: str = "moderate"  # light | moderate | severe (W20 = 15/30/45 kt)
+    airspeed_floor: float = 5.0  # V used in the frozen-turbulence filters near hover [m/s]
+    gust_amplitude_ned: Any = (0.0, 0.0, 0.0)  # V_m of the 1-cosine gust, NED [m/s]
+    gust_length: float = 20.0  # d_m, half-wavelength distance [m]
+    gust_start: float = 10.0  # time the gust begins [s]
+
+    def __post_init__(self):
+        _choice(self, "kind", {"none", "constant", "dryden", "gust", "dryden+constant"})
+        _choice(self, "turbulence", {"light", "moderate", "severe"})
+        _vec(self, "mean_ned", 3)
+        _vec(self, "gust_amplitude_ned", 3)
+        _num(self, "airspeed_floor", positive=True)
+        _num(self, "gust_length", positive=True)
+        _num(self, "gust_start", nonneg=True)
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Measurement noise (Section 3.1)."""
+
+    euler_noise_deg: float = 0.5  # sigma_alpha [deg]
+    rate_noise_deg_s: float = 0.1  # sigma_omega [deg/s]
+    position_noise: float = 0.0  # [m] (not in the paper)
+    velocity_noise: float = 0.0  # [m/s] (not in the paper)
+    enabled: bool = True
+
+    def __post_init__(self):
+        for nm in ("euler_noise_deg", "rate_noise_deg_s", "position_noise", "velocity_noise"):
+            _num(self, nm, nonneg=True)
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """Inter-agent link (Section 3.1 and the introduction)."""
+
+    delay: float = 0.04  # t_d [s]
+    loss_probability: float = 0.0  # per packet [-]
+
+    def __post_init__(self):
+        _num(self, "delay", nonneg=True, hi=10.0)
+        _num(self, "loss_probability", nonneg=True, hi=1.0)
+        if self.loss_probability >= 1.0:
+            raise ScenarioError("link.loss_probability", self.loss_probability, "must be below 1")
+
+
+# --------------------------------------------------------------------------- mission
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """Reference point P_r trajectory.
+
+    kind: 'step' (r_r jumps to the target at t_start), 'quintic' (minimum-jerk point-to-point
+    of fixed duration), 'px4' (PX4 jerk-limited auto-mode profile: MPC_XY_CRUISE,
+    MPC_ACC_HOR, MPC_JERK_AUTO). ``waypoints`` empty: single move by ``offset`` from the
+    initial CoG at ``t_start``. Non-empty: sequence of waypoints (for Agent 1's slot rule).
+    """
+
+    kind: str = "step"
+    t_start: float = 5.0  # [s]
+    offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
+    duration: float = 10.0  # quintic duration per segment [s]
+    waypoints: Any = ()  # list of [x, y, z] NED [m] (Table 4)
+    waypoint_radius: float = 0.5  # Agent 1 within this distance ... [m], Sec. 3.3.2
+    waypoint_hold: float = 5.0  # ... for this long to switch [s], Sec. 3.3.2
+    waypoint_target: str = "agent1"  # which point must reach WP: 'agent1' (paper) or 'cog'
+
+    def __post_init__(self):
+        _choice(self, "kind", {"step", "quintic", "px4"})
+        _num(self, "t_start", nonneg=True)
+        _vec(self, "offset", 3)
+        _num(self, "duration", positive=True)
+        _num(self, "waypoint_radius", positive=True)
+        _num(self, "waypoint_hold", nonneg=True)
+        _choice(self, "waypoint_target", {"agent1", "cog"})
+        wp = self.waypoints
+        try:
+            arr = np.array(wp, dtype=float).reshape(-1, 3) if len(wp) else np.zeros((0, 3))
+        except (TypeError, ValueError):
+            raise ScenarioError("reference.waypoints", wp, "expected a list of [x, y, z]") from None
+        if not np.all(np.isfinite(arr)):
+            raise ScenarioError("reference.waypoints", wp, "must be finite")
+        arr.setflags(write=False)
+        _set(self, "waypoints", arr)
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial vehicle positions (NED, m); the load starts at rest at its static equilibrium."""
+
+    r_vehicles: Any  # [[x, y, z], [x, y, z]] [m]
+    v_vehicles: Any = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # [m/s]
+    load_offset: Any = (0.0, 0.0, 0.0)  # added to the equilibrium load position [m]
+
+    def __post_init__(self):
+        for nm in ("r_vehicles", "v_vehicles"):
+            raw = getattr(self, nm)
+            try:
+                arr = np.array(raw, dtype=float)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]") from None
+            if arr.ndim != 2 or arr.shape[1] != 3:
+                raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]")
+            if not np.all(np.isfinite(arr)):
+                raise ScenarioError(f"initial.{nm}", raw, "must be finite")
+            arr.setflags(write=False)
+            _set(self, nm, arr)
+        _vec(self, "load_offset", 3)
+        if self.v_vehicles.shape != self.r_vehicles.shape:
+            raise ScenarioError("initial.v_vehicles", self.v_vehicles.tolist(),
+                                f"needs one velocity per vehicle ({self.r_vehicles.shape[0]})")
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Integration and rates (Section 3.1)."""
+
+    dt: float = 0.005  # plant RK4 step [s] (200 Hz)
+    controller_dt: float = 0.01  # cooperative / position controller period [s] (100 Hz)
+    t_final: float = 60.0  # [s]
+    seed: int = 0  # root of every random stream
+    record_every: int = 1  # keep every n-th plant step
+    alpha_solver: str = "newton"  # 'lm' (paper: Levenberg-Marquardt from zero) or 'newton'
+    stop_at_maneuver_end: bool = False  # end the run once t_m is reached (plus stop_margin)
+    stop_margin: float = 5.0  # [s]
+
+    def __post_init__(self):
+        _num(self, "dt", positive=True, hi=0.1)
+        _num(self, "controller_dt", positive=True, hi=1.0)
+        _num(self, "t_final", positive=True)
+        _num(self, "seed", integer=True, nonneg=True)
+        _num(self, "record_every", integer=True, positive=True)
+        _choice(self, "alpha_solver", {"lm", "newton"})
+        _num(self, "stop_margin", nonneg=True)
+        ratio = self.controller_dt / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ScenarioError("sim.controller_dt", self.controller_dt,
+                                f"must be a whole multiple of sim.dt = {self.dt}")
+
+
+# --------------------------------------------------------------------------- scenario
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated description of one flight."""
+
+    name: str
+    description: str
+    model: str  # 'pointmass' | 'hifi'
+    controller: str  # 'ctc' | 'vc'
+    vehicle: VehicleParams
+    rotor: RotorParams
+    rotor_layout: RotorLayout
+    motor: MotorParams
+    payload: PayloadParams
+    cable: CableParams
+    formation: FormationParams
+    gains: CTCGains
+    initial: InitialState
+    reference: ReferenceSpec
+    sim: SimSettings = field(default_factory=SimSettings)
+    px4: PX4Params = field(default_factory=PX4Params)
+    atmosphere: AtmosphereParams = field(default_factory=AtmosphereParams)
+    wind: WindParams = field(default_factory=WindParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    link: LinkParams = field(default_factory=LinkParams)
+    drag: bool = True  # aerodynamic drag on vehicles and load in the plant
+
+    def __post_init__(self):
+        _choice(self, "model", {"pointmass", "hifi"})
+        _choice(self, "controller", {"ctc", "vc"})
+        a = np.hypot(self.formation.a[0], self.formation.a[1])
+        if a >= 2 * self.cable.length:
+            raise ScenarioError("formation.a", self.formation.a.tolist(),
+                                f"|a| = {a:g} m must be below 2L = {2 * self.cable.length:g} m (Lemma 1)")
+        nv = self.initial.r_vehicles.shape[0]
+        if nv != 2:
+            raise ScenarioError("initial.r_vehicles", self.initial.r_vehicles.tolist(),
+                                "the paper's controller is for exactly 2 vehicles")
+
+    # derived totals (computed on demand; cheap)
+    @property
+    def n_vehicles(self) -> int:
+        return int(self.initial.r_vehicles.shape[0])
+
+    @property
+    def total_mass(self) -> float:
+        """M = 2 m + m_l [kg]."""
+        return self.n_vehicles * self.vehicle.mass + self.payload.mass
+
+    @property
+    def Sigma(self) -> np.ndarray:
+        """Sigma = diag(m_l, m_l, M) (Section 2.4)."""
+        return np.diag([self.payload.mass, self.payload.mass, self.total_mass])
+
+    def to_dict(self) -> dict:
+        """Plain nested dict (lists, numbers, strings) that :func:`from_dict` accepts."""
+        from slungload.scenario.loader import scenario_to_dict
+
+        return scenario_to_dict(self)
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """New, re-validated scenario with dotted-path overrides: ``replace(**{"payload.mass": 120})``."""
+        from slungload.scenario.loader import apply_overrides
+
+        return apply_overrides(self, changes)

@@ -85,29 +85,32 @@ def quartic_residual(L_bar: float, K: float, L: float, a_norm: float, ml: float,
 def loaded_length(K: float, L: float, a_norm: float, ml: float, g: float = G0):
     """Solve (25) for L̄: returns (L_bar, roots, coefficients).
 
-    All four roots from the companion matrix, then the largest real root > L polished by
-    Newton on the quartic (the companion matrix loses digits for these badly scaled
-    coefficients: p4 ~ 1e11, p0 ~ 1e14).
+    All four roots of the quartic come from the companion matrix (for reporting and for the
+    root-structure check of Appendix A). L̄ itself is computed from the same equation written
+    for the elongation s = L̄ - L, on the physical branch (A1):
+        f(s) = 2 K s sqrt((L + s)^2 - |a|^2/4) - m_l g (L + s) = 0,  s > 0,
+    which is monotonic in s, has one root, and does not lose the digits of s to the
+    cancellation L̄ - L that the quartic suffers when the cable is stiff (s/L ~ 1e-4 in TC1).
     """
+    from scipy.optimize import brentq
+
     p = quartic_coefficients(K, L, a_norm, ml, g)
     roots = np.roots(p[::-1])
-    real = roots[np.abs(roots.imag) <= 1e-6 * np.maximum(1.0, np.abs(roots))].real
-    cand = real[real > L]
-    if cand.size == 0:
+    h2 = a_norm * a_norm / 4.0
+
+    def f(s):
+        return 2.0 * K * s * np.sqrt((L + s) ** 2 - h2) - ml * g * (L + s)
+
+    s_hi = max(ml * g * L / (2.0 * K * np.sqrt(max(L * L - h2, 1e-300))), 1e-12 * L)
+    for _ in range(200):
+        if f(s_hi) > 0:
+            break
+        s_hi *= 2.0
+    else:
         raise ScenarioError("cable", {"K": K, "L": L, "|a|": a_norm},
                             "the quartic (25) has no real root above L: no loaded equilibrium")
-    x = float(cand.max())
-    dp = np.polynomial.polynomial.polyder(p)
-    for _ in range(50):
-        f = np.polynomial.polynomial.polyval(x, p)
-        df = np.polynomial.polynomial.polyval(x, dp)
-        if df == 0:
-            break
-        step = f / df
-        x -= step
-        if abs(step) <= 1e-15 * abs(x):
-            break
-    return x, roots, p
+    s_root = brentq(f, 0.0, s_hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+    return L + s_root, roots, p
 
 
 def solve_trim(K: float, L: float, a, m: float, ml: float, g: float = G0) -> Trim:

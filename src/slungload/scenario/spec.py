@@ -154,7 +154,7 @@ class RotorParams:
     tip_loss: bool = True  # Prandtl-style B = 1 - sqrt(2 CT)/N_b
     coax_lower_from_upper: float = 1.0  # fraction of upper inflow seen by the lower rotor
     coax_upper_from_lower: float = 0.6  # fraction of lower inflow seen by the upper rotor
-    omega_min: float = 10.0  # below this shaft speed T = Q = 0 [rad/s]
+    omega_min: float = 10.0  # below this shaft speed T = Q = 0 [rad/s]; > 0 keeps Q = P/Omega finite
 
     def __post_init__(self):
         _num(self, "n_blades", positive=True, integer=True)
@@ -166,7 +166,7 @@ class RotorParams:
         _num(self, "induced_power_factor", lo=1.0)
         _num(self, "coax_lower_from_upper", nonneg=True, hi=2.0)
         _num(self, "coax_upper_from_lower", nonneg=True, hi=2.0)
-        _num(self, "omega_min", nonneg=True)
+        _num(self, "omega_min", positive=True)
         if self.chord_mean >= self.radius:
             raise ScenarioError("chord_mean", self.chord_mean, "chord must be smaller than the radius")
         _set(self, "disc_area", math.pi * self.radius**2)  # A [m^2]
@@ -289,16 +289,21 @@ class CTCGains:
 # --------------------------------------------------------------------------- flight stack
 @dataclass(frozen=True)
 class PX4Params:
-    """PX4 multicopter position/attitude/rate parameters (PX4 names, SI units)."""
+    """PX4 multicopter position/attitude/rate parameters (PX4 names, SI units).
 
-    MPC_XY_P: float = 0.95
-    MPC_Z_P: float = 1.0
-    MPC_XY_VEL_P_ACC: float = 1.8
-    MPC_XY_VEL_I_ACC: float = 0.4
-    MPC_XY_VEL_D_ACC: float = 0.2
-    MPC_Z_VEL_P_ACC: float = 4.0
-    MPC_Z_VEL_I_ACC: float = 2.0
-    MPC_Z_VEL_D_ACC: float = 0.0
+    Position/velocity values are PX4's defaults. Attitude and rate values are PX4-normalised
+    (torque 1 = PX4's normalised mix, see ``control/allocation.py``) and tuned for the 70 kg X8
+    of Table 1 (attitude bandwidth ~4 Hz, docs/flight-stack.md); PX4's default is in the comment.
+    """
+
+    MPC_XY_P: float = 0.95  # [1/s]
+    MPC_Z_P: float = 1.0  # [1/s]
+    MPC_XY_VEL_P_ACC: float = 1.8  # [1/s]
+    MPC_XY_VEL_I_ACC: float = 0.4  # [1/s^2]
+    MPC_XY_VEL_D_ACC: float = 0.2  # [-]
+    MPC_Z_VEL_P_ACC: float = 4.0  # [1/s]
+    MPC_Z_VEL_I_ACC: float = 2.0  # [1/s^2]
+    MPC_Z_VEL_D_ACC: float = 0.0  # [-]
     MPC_XY_VEL_MAX: float = 12.0  # [m/s]
     MPC_Z_VEL_MAX_UP: float = 3.0  # [m/s]
     MPC_Z_VEL_MAX_DN: float = 1.5  # [m/s]
@@ -308,38 +313,72 @@ class PX4Params:
     MPC_ACC_DOWN_MAX: float = 3.0  # [m/s^2]
     MPC_JERK_AUTO: float = 4.0  # [m/s^3]
     MPC_TILTMAX_AIR: float = 45.0  # [deg]
-    MPC_THR_HOVER: float = 0.5  # [-]
+    MPC_THR_HOVER: float = 0.5  # [-], used only when hover_thrust_source = "param"
     MPC_THR_MIN: float = 0.12  # [-]
     MPC_THR_MAX: float = 1.0  # [-]
     MPC_THR_XY_MARG: float = 0.3  # [-]
-    MC_ROLL_P: float = 4.0  # [1/s]
-    MC_PITCH_P: float = 4.0  # [1/s]
+    MPC_ACC_DECOUPLE: float = 1.0  # 1: tilt from horizontal acceleration only (PX4 default), 0: full
+    MPC_VELD_LP: float = 5.0  # low-pass of the acceleration used by the velocity D term [Hz]
+    MC_ROLL_P: float = 11.0  # [1/s] (PX4 4.0)
+    MC_PITCH_P: float = 11.0  # [1/s] (PX4 4.0)
     MC_YAW_P: float = 2.8  # [1/s]
     MC_YAW_WEIGHT: float = 0.4  # [-]
     MC_ROLLRATE_MAX: float = 220.0  # [deg/s]
     MC_PITCHRATE_MAX: float = 220.0  # [deg/s]
     MC_YAWRATE_MAX: float = 200.0  # [deg/s]
-    MC_ROLLRATE_P: float = 0.15
-    MC_ROLLRATE_I: float = 0.2
-    MC_ROLLRATE_D: float = 0.003
-    MC_PITCHRATE_P: float = 0.15
-    MC_PITCHRATE_I: float = 0.2
-    MC_PITCHRATE_D: float = 0.003
-    MC_YAWRATE_P: float = 0.2
-    MC_YAWRATE_I: float = 0.1
-    MC_YAWRATE_D: float = 0.0
+    MC_ROLLRATE_P: float = 0.35  # [1/(rad/s)] normalised torque (PX4 0.15)
+    MC_ROLLRATE_I: float = 0.3  # [1/rad] (PX4 0.2)
+    MC_ROLLRATE_D: float = 0.008  # [1/(rad/s^2)] (PX4 0.003)
+    MC_ROLLRATE_FF: float = 0.0  # [1/(rad/s)]
+    MC_PITCHRATE_P: float = 0.35  # (PX4 0.15)
+    MC_PITCHRATE_I: float = 0.3  # (PX4 0.2)
+    MC_PITCHRATE_D: float = 0.008  # (PX4 0.003)
+    MC_PITCHRATE_FF: float = 0.0
+    MC_YAWRATE_P: float = 1.0  # (PX4 0.2)
+    MC_YAWRATE_I: float = 0.3  # (PX4 0.1)
+    MC_YAWRATE_D: float = 0.05  # (PX4 0.0)
+    MC_YAWRATE_FF: float = 0.0
+    MC_RR_INT_LIM: float = 0.3  # rate integrator limits, normalised torque [-]
+    MC_PR_INT_LIM: float = 0.3
+    MC_YR_INT_LIM: float = 0.3
+    MC_YAW_TQ_CUTOFF: float = 5.0  # first-order low-pass on the yaw torque [Hz] (PX4 2.0); 0 = off
+    IMU_GYRO_CUTOFF: float = 30.0  # 2nd-order low-pass on the gyro [Hz]; 0 = off
+    IMU_DGYRO_CUTOFF: float = 30.0  # 2nd-order low-pass on the gyro derivative (D term) [Hz]; 0 = off
     attitude_rate_hz: float = 200.0  # attitude loop rate [Hz]
     rate_loop_hz: float = 200.0  # body-rate loop rate [Hz]
+    # Hover thrust (PX4 estimates it online, mc_hover_thrust_estimator). "trim": the vertical trim
+    # thrust of Lemma 1 (vehicle + its share of the load) over the full thrust at the initial
+    # altitude, i.e. what a converged estimator holds; "param": MPC_THR_HOVER as given.
+    hover_thrust_source: str = "trim"
+    # Initial velocity integrator. "trim": the horizontal trim thrust (the cable's pull), as after
+    # a converged hover; "zero": PX4's value after a reset.
+    velocity_integrator_init: str = "trim"
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
+            if f.type in ("str", str):
+                continue
             _num(self, f.name, nonneg=True)
+        _choice(self, "hover_thrust_source", {"trim", "param"})
+        _choice(self, "velocity_integrator_init", {"trim", "zero"})
         for nm in ("MPC_TILTMAX_AIR",):
             _num(self, nm, positive=True, hi=89.0)
+        if self.MPC_ACC_DECOUPLE not in (0.0, 1.0):
+            raise ScenarioError("px4.MPC_ACC_DECOUPLE", self.MPC_ACC_DECOUPLE, "must be 0 or 1")
+        if not self.MC_YAW_WEIGHT <= 1.0:
+            raise ScenarioError("px4.MC_YAW_WEIGHT", self.MC_YAW_WEIGHT, "must lie in [0, 1]")
         if not 0 < self.MPC_THR_HOVER < 1:
             raise ScenarioError("px4.MPC_THR_HOVER", self.MPC_THR_HOVER, "must lie in (0, 1)")
         if self.MPC_THR_MIN >= self.MPC_THR_MAX:
             raise ScenarioError("px4.MPC_THR_MIN", self.MPC_THR_MIN, "must be below MPC_THR_MAX")
+        if self.MPC_THR_MAX > 1.0:
+            raise ScenarioError("px4.MPC_THR_MAX", self.MPC_THR_MAX, "normalised thrust cannot exceed 1")
+        for nm in ("MPC_XY_VEL_P_ACC", "attitude_rate_hz", "rate_loop_hz"):
+            _num(self, nm, positive=True)
+        ratio = self.rate_loop_hz / self.attitude_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ScenarioError("px4.attitude_rate_hz", self.attitude_rate_hz,
+                                f"rate_loop_hz = {self.rate_loop_hz} must be a whole multiple of it")
 
 
 # --------------------------------------------------------------------------- environment
@@ -415,7 +454,9 @@ class ReferenceSpec:
     kind: 'step' (r_r jumps to the target at t_start), 'quintic' (minimum-jerk point-to-point
     of fixed duration), 'px4' (PX4 jerk-limited auto-mode profile: MPC_XY_CRUISE,
     MPC_ACC_HOR, MPC_JERK_AUTO). ``waypoints`` empty: single move by ``offset`` from the
-    initial CoG at ``t_start``. Non-empty: sequence of waypoints (for Agent 1's slot rule).
+    initial CoG at ``t_start``. Non-empty: sequence of waypoints (for Agent 1's slot rule):
+    the reference starts on waypoint 0, the hold on it may begin at ``t_start``, and each
+    segment flies the ``kind`` profile from rest to rest (slungload.control.reference).
     """
 
     kind: str = "step"

@@ -1,0 +1,152 @@
+"""Where runs execute: a local process pool (default) or a Dask distributed cluster.
+
+Both call ``on_row(row)`` in the parent as each run finishes, in completion order.
+
+Local pool: at most ``workers`` runs are in flight, so when a worker process dies
+(``BrokenProcessPool``: killed, out of memory, a crash in compiled code) only those runs are
+lost; they are resubmitted to a fresh pool. A pool that breaks before returning anything is
+followed by a probe task: if a fresh worker cannot even run that, the campaign stops with
+:class:`WorkerStartError` rather than recording every run as a worker death. A run that was in flight at ``max_retries + 1``
+pool breakages is recorded as ``worker_died`` instead of being tried forever. Rows already
+received are never lost or recomputed.
+
+Dask: each run is one task, ``retries=max_retries``; the scheduler reschedules the tasks of a
+worker that dies (``distributed.scheduler.allowed-failures``) and reports ``KilledWorker`` when
+it gives up, which is recorded as ``worker_died``.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import uuid
+from collections import Counter, deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Callable
+
+from slungload.campaign.execute import execute_run, worker_died_row
+from slungload.campaign.plan import RunSpec
+from slungload.scenario.spec import Scenario
+
+
+def default_mp_context() -> str:
+    """'forkserver' where it exists (no fork of a threaded parent), else 'spawn'."""
+    methods = multiprocessing.get_all_start_methods()
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+class WorkerStartError(RuntimeError):
+    """Worker processes die before running anything: a set-up problem, not a bad run."""
+
+
+def _probe(runner: Callable) -> int:
+    return os.getpid()  # reaching here proves the worker started and could unpickle the runner
+
+
+def _workers_can_start(ctx, runner: Callable) -> bool:
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    try:
+        pool.submit(_probe, runner).result(timeout=120)
+        return True
+    except BrokenProcessPool:
+        return False
+    finally:
+        _terminate(pool)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now, running tasks included, so an interrupt leaves no process behind."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public API before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.terminate()
+    for p in processes:
+        p.join(timeout=5)
+
+
+def run_local(tasks: list[RunSpec], base: Scenario, runner: Callable, keep, spec_hash: str, *,
+              workers: int, on_row: Callable[[dict], None], max_retries: int = 2,
+              mp_context: str | None = None) -> None:
+    """Fly ``tasks`` on a local process pool of ``workers`` processes."""
+    ctx = multiprocessing.get_context(mp_context or default_mp_context())
+    pending = deque(tasks)
+    breakages: Counter = Counter()  # run index -> pool breakages it was in flight for
+    while pending:
+        lost: list[RunSpec] = []
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        broken = False
+        delivered = 0  # rows this pool returned
+        try:
+            inflight: dict = {}
+            while (pending or inflight) and not broken:
+                while pending and len(inflight) < workers:
+                    run = pending.popleft()
+                    try:
+                        inflight[pool.submit(execute_run, base, run, runner, keep, spec_hash)] = run
+                    except BrokenProcessPool:  # broke since the last wait; this run never started
+                        pending.appendleft(run)
+                        broken = True
+                        break
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    run = inflight.pop(fut)
+                    if isinstance(fut.exception(), BrokenProcessPool):
+                        lost.append(run)
+                        broken = True
+                    else:
+                        on_row(fut.result())  # re-raises anything else (an interrupt, unpicklable runner)
+                        delivered += 1
+            if broken:  # every other future of a broken pool fails too, or has finished
+                wait(inflight)
+                for fut, run in inflight.items():
+                    if isinstance(fut.exception(), BrokenProcessPool):
+                        lost.append(run)
+                    else:
+                        on_row(fut.result())
+        except BaseException:
+            _terminate(pool)
+            raise
+        if broken:
+            _terminate(pool)
+        else:
+            pool.shutdown(wait=True)
+        if lost and not delivered and not _workers_can_start(ctx, runner):
+            raise WorkerStartError(
+                f"worker processes ({ctx.get_start_method()}) die before running anything; their stderr "
+                "says why (a runner defined in __main__ of an interactive session or stdin cannot be "
+                "loaded by 'spawn'/'forkserver' workers: put it in a module, or pass mp_context='fork')")
+        retry = []
+        for run in sorted(lost, key=lambda r: r.index):
+            breakages[run.index] += 1
+            if breakages[run.index] > max_retries:
+                on_row(worker_died_row(run, spec_hash, keep,
+                                       f"the worker process died {breakages[run.index]} times while this run "
+                                       "was in flight"))
+            else:
+                retry.append(run)
+        pending.extendleft(reversed(retry))
+
+
+def run_dask(tasks: list[RunSpec], base: Scenario, runner: Callable, keep, spec_hash: str, *,
+             client, on_row: Callable[[dict], None], max_retries: int = 2) -> None:
+    """Fly ``tasks`` as Dask tasks through ``client`` (a ``distributed.Client``)."""
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    token = uuid.uuid4().hex[:8]  # keys unique to this call: never reuse a stale result
+    futures = {}
+    for run in tasks:
+        fut = client.submit(execute_run, base, run, runner, keep, spec_hash, pure=False,
+                            retries=max_retries, key=f"slungload-{spec_hash[:8]}-{token}-{run.run_id}")
+        futures[fut] = run
+    try:
+        for fut in as_completed(futures):
+            run = futures[fut]
+            try:
+                row = fut.result()
+            except KilledWorker as exc:
+                row = worker_died_row(run, spec_hash, keep, f"Dask gave up on this run: {exc}")
+            on_row(row)
+    finally:
+        client.cancel(list(futures))

@@ -1,0 +1,381 @@
+"""The Cooperative Transportation Controller (CTC), equations (31)-(38), signs as restored in
+design-model.md.
+
+For vehicle i (j the other one), with the error variables (11)-(22)::
+
+    ν_i = M ρ - (m + m_l) δ_i - m δ_j               so that  m_l c_i = -(ν_i + Σ d̄_i)
+    λ_i = K (1/m_l - L/|ν_i + Σ d̄_i|)
+    μ_i = K L (1/|Σ d̄_i| - 1/|ν_i + Σ d̄_i|)
+    u_i = ū_i + λ_i ν_i + μ_i Σ d̄_i + m K_z (z_i + R α)                 (31)
+
+λ_i ν_i + μ_i Σ d̄_i = f̄_li - f_li cancels the cable-force deviation from trim. α solves the
+implicit equation (38), written as the residual
+
+    r(α) = (K/m_l) Σ_i (1 - L m_l/|β_i|) β_i + m_l g - M K_x x = 0,   β_i = M(ρ + α) + Σ d̄_i.
+
+Two solvers: Levenberg–Marquardt from α = 0 every step (the paper, MATLAB fsolve) and a
+warm-started Newton iteration with the analytic Jacobian (compiled; the default). A test
+holds them equal. A solve that does not converge is reported through ``AlphaStatus``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+from scipy.optimize import least_squares
+
+from slungload.control.interfaces import FormationView, ReferenceSample, ThrustSetpoint
+from slungload.model.geometry import Trim, trim_for
+from slungload.scenario.spec import G0, Scenario
+
+
+class AlphaSolveError(RuntimeError):
+    """The implicit equation (38) for α did not converge."""
+
+    def __init__(self, residual_norm: float, iterations: int, x):
+        self.residual_norm = residual_norm
+        self.iterations = iterations
+        self.x = np.asarray(x)
+        super().__init__(f"alpha solve (38) did not converge: |r| = {residual_norm:.3e} N after "
+                         f"{iterations} iterations at x = {np.array2string(self.x, precision=4)}")
+
+
+@dataclass(frozen=True)
+class CTCDesign:
+    """Constants of the control law, computed once from a scenario (Lemma 1 + gains).
+
+    ``consts`` packs them for the compiled kernels; see :func:`pack_design` for the layout.
+    """
+
+    m: float  # vehicle mass [kg]
+    ml: float  # load mass [kg]
+    M: float  # 2m + m_l [kg]
+    K: float  # cable stiffness [N/m]
+    L: float  # nominal cable length [m]
+    trim: Trim
+    k_delta: np.ndarray  # (3,) [1/s^2], scaled by kz_scale
+    k_eps: np.ndarray  # (3,) [1/s], scaled by kz_scale
+    k_rho: np.ndarray  # (3,) [1/s^2]
+    k_sigma: np.ndarray  # (3,) [1/s]
+    consts: np.ndarray  # packed float64 vector for the kernels
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario, gains=None) -> "CTCDesign":
+        gains = gains if gains is not None else sc.gains
+        trim = trim_for(sc)
+        m, ml = sc.vehicle.mass, sc.payload.mass
+        M = 2 * m + ml
+        kd = gains.kz_scale * np.asarray(gains.k_delta, float)
+        ke = gains.kz_scale * np.asarray(gains.k_eps, float)
+        kr = np.asarray(gains.k_rho, float)
+        ks = np.asarray(gains.k_sigma, float)
+        consts = pack_design(m, ml, sc.cable.stiffness, sc.cable.length, trim, kd, ke, kr, ks)
+        return cls(m=m, ml=ml, M=M, K=sc.cable.stiffness, L=sc.cable.length, trim=trim,
+                   k_delta=kd, k_eps=ke, k_rho=kr, k_sigma=ks, consts=consts)
+
+
+# Packed layout of CTCDesign.consts
+_C_M, _C_ML, _C_MT, _C_K, _C_L, _C_G = 0, 1, 2, 3, 4, 5
+_C_DBAR = 6  # d̄_1, d̄_2 (6)
+_C_SD = 12  # Σ d̄_1, Σ d̄_2 (6)
+_C_UBAR = 18  # ū_1, ū_2 (6)
+_C_KD, _C_KE, _C_KR, _C_KS = 24, 27, 30, 33
+_C_SIZE = 36
+
+
+def pack_design(m, ml, K, L, trim: Trim, kd, ke, kr, ks) -> np.ndarray:
+    c = np.zeros(_C_SIZE)
+    c[_C_M], c[_C_ML], c[_C_MT], c[_C_K], c[_C_L], c[_C_G] = m, ml, 2 * m + ml, K, L, G0
+    c[_C_DBAR:_C_DBAR + 6] = trim.d_bar.reshape(-1)
+    c[_C_SD:_C_SD + 6] = trim.Sigma_d.reshape(-1)
+    c[_C_UBAR:_C_UBAR + 6] = trim.u_bar.reshape(-1)
+    c[_C_KD:_C_KD + 3], c[_C_KE:_C_KE + 3] = kd, ke
+    c[_C_KR:_C_KR + 3], c[_C_KS:_C_KS + 3] = kr, ks
+    return c
+
+
+# --------------------------------------------------------------------------- errors
+def error_variables(r_vehicles, v_vehicles, r_load, v_load, r_ref, v_ref, d_bar, m, ml):
+    """(ρ, σ, δ, ε) of (11)-(18): ρ = r_r - r, σ = v_r - ṙ, δ_i = r_r + d̄_i - r_i, ε_i = v_r - v_i.
+
+    Returns rho (3,), sigma (3,), delta (2,3), eps (2,3).
+    """
+    r_vehicles = np.asarray(r_vehicles)
+    v_vehicles = np.asarray(v_vehicles)
+    M = m * r_vehicles.shape[0] + ml
+    r = (m * r_vehicles.sum(axis=0) + ml * np.asarray(r_load)) / M  # (16)
+    v = (m * v_vehicles.sum(axis=0) + ml * np.asarray(v_load)) / M
+    rho = r_ref - r
+    sigma = v_ref - v
+    delta = r_ref + d_bar - r_vehicles
+    eps = v_ref - v_vehicles
+    return rho, sigma, delta, eps
+
+
+# --------------------------------------------------------------------------- alpha (38)
+@njit(cache=True)
+def alpha_residual_kernel(alpha, rho, sigma, c):
+    """Residual of (38) [N]: (K/m_l) Σ_i (1 - L m_l/|β_i|) β_i + m_l g - M K_x x."""
+    ml, M, K, L, g = c[_C_ML], c[_C_MT], c[_C_K], c[_C_L], c[_C_G]
+    out = np.empty(3)
+    for k in range(3):
+        out[k] = -M * (c[_C_KR + k] * rho[k] + c[_C_KS + k] * sigma[k])
+    out[2] += ml * g
+    for i in range(2):
+        b0 = M * (rho[0] + alpha[0]) + c[_C_SD + 3 * i]
+        b1 = M * (rho[1] + alpha[1]) + c[_C_SD + 3 * i + 1]
+        b2 = M * (rho[2] + alpha[2]) + c[_C_SD + 3 * i + 2]
+        nb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        s = (K / ml) * (1.0 - L * ml / nb)
+        out[0] += s * b0
+        out[1] += s * b1
+        out[2] += s * b2
+    return out
+
+
+@njit(cache=True)
+def alpha_jacobian_kernel(alpha, rho, c):
+    """∂r/∂α = (K M/m_l) Σ_i [I - (L m_l/|β_i|)(I - β̂_i β̂_iᵀ)]."""
+    ml, M, K, L = c[_C_ML], c[_C_MT], c[_C_K], c[_C_L]
+    J = np.zeros((3, 3))
+    b = np.empty(3)
+    for i in range(2):
+        for k in range(3):
+            b[k] = M * (rho[k] + alpha[k]) + c[_C_SD + 3 * i + k]
+        nb = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+        w = L * ml / nb
+        for p in range(3):
+            for q in range(3):
+                dpq = 1.0 if p == q else 0.0
+                J[p, q] += dpq - w * (dpq - b[p] * b[q] / (nb * nb))
+    return J * (K * M / ml)
+
+
+@njit(cache=True)
+def alpha_potential_kernel(alpha, rho, sigma, c):
+    """Φ(α) with ∇Φ = r(α) of (38): Σ_i K(|β_i| - L m_l)²/(2 m_l M) + (m_l g e_z - M K_x x)·α.
+
+    r is the gradient of this potential (the elastic energy of the two cables in β-units plus
+    the work of the demanded force), so ∂r/∂α is symmetric and Newton can be globalised with a
+    line search on Φ; a residual-norm merit function stalls here because the Jacobian is badly
+    conditioned (axial stiffness K against a transverse one of order T/L).
+    """
+    ml, M, K, L, g = c[_C_ML], c[_C_MT], c[_C_K], c[_C_L], c[_C_G]
+    phi = 0.0
+    for k in range(3):
+        phi -= M * (c[_C_KR + k] * rho[k] + c[_C_KS + k] * sigma[k]) * alpha[k]
+    phi += ml * g * alpha[2]
+    for i in range(2):
+        b0 = M * (rho[0] + alpha[0]) + c[_C_SD + 3 * i]
+        b1 = M * (rho[1] + alpha[1]) + c[_C_SD + 3 * i + 1]
+        b2 = M * (rho[2] + alpha[2]) + c[_C_SD + 3 * i + 2]
+        s = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2) - L * ml
+        phi += K * s * s / (2.0 * ml * M)
+    return phi
+
+
+@njit(cache=True)
+def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
+    """Newton on (38) with the analytic Jacobian, globalised by an Armijo line search on the
+    potential Φ (∇Φ = r). Where the Jacobian is not positive definite (a cable in
+    compression) it is shifted until it is, so every step descends.
+
+    Returns (alpha (3,), converged, iterations, residual norm [N]).
+    """
+    alpha = np.empty(3)
+    alpha[:] = alpha0
+    r = alpha_residual_kernel(alpha, rho, sigma, c)
+    nr = np.sqrt(np.sum(r * r))
+    phi = alpha_potential_kernel(alpha, rho, sigma, c)
+    it = 0
+    trial = alpha.copy()
+    while nr > tol and it < maxit:
+        J = alpha_jacobian_kernel(alpha, rho, c)
+        ev = np.linalg.eigvalsh(J)
+        if ev[0] <= 1e-12 * ev[2]:
+            J = J + (1e-9 * ev[2] - ev[0]) * np.eye(3)
+        step = np.linalg.solve(J, -r)
+        slope = np.sum(r * step)  # < 0: a descent direction of Φ
+        t = 1.0
+        for _ in range(60):
+            for k in range(3):
+                trial[k] = alpha[k] + t * step[k]
+            pt = alpha_potential_kernel(trial, rho, sigma, c)
+            if pt <= phi + 1e-4 * t * slope:
+                break
+            t *= 0.5
+        alpha[:] = trial
+        phi = pt
+        r = alpha_residual_kernel(alpha, rho, sigma, c)
+        nr = np.sqrt(np.sum(r * r))
+        it += 1
+    return alpha, nr <= tol, it, nr
+
+
+def solve_alpha_lm(rho, sigma, c, tol):
+    """Levenberg–Marquardt from α = 0, finite-difference Jacobian (the paper's fsolve set-up).
+
+    Returns (alpha, converged, iterations, residual norm).
+    """
+    # MINPACK's lmdif through least_squares (its own 2-point Jacobian with a sqrt(eps) step);
+    # scipy's root(method='lm') with lmdif's default epsfcn stalls short of the root here.
+    res = least_squares(lambda a: alpha_residual_kernel(np.asarray(a, float), rho, sigma, c), np.zeros(3),
+                        method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=5000)
+    a = np.asarray(res.x, float)
+    nr = float(np.linalg.norm(alpha_residual_kernel(a, rho, sigma, c)))
+    return a, nr <= tol, int(res.nfev), nr
+
+
+def alpha_tolerance(c) -> float:
+    """Absolute residual tolerance of (38) [N]: 1e-6 of the load weight (~1 mN in TC1).
+
+    The Jacobian of (38) is ~K M/m_l ~ 3e5 N/m, so this pins α to ~3e-9 m; a tighter bound
+    is below what a finite-difference Levenberg–Marquardt (the paper's fsolve) reaches.
+    """
+    return 1e-6 * c[_C_ML] * c[_C_G]
+
+
+# --------------------------------------------------------------------------- control law (31)
+@njit(cache=True)
+def ctc_thrust_kernel(i, delta, eps, rho, alpha, c):
+    """u_i of (31) for vehicle i (0 or 1), given δ (2,3), ε (2,3), ρ (3,), α (3,). Returns (3,) [N]."""
+    m, ml, M, K, L = c[_C_M], c[_C_ML], c[_C_MT], c[_C_K], c[_C_L]
+    j = 1 - i
+    nu = np.empty(3)
+    w = np.empty(3)
+    for k in range(3):
+        nu[k] = M * rho[k] - (m + ml) * delta[i, k] - m * delta[j, k]  # ν_i
+        w[k] = nu[k] + c[_C_SD + 3 * i + k]  # ν_i + Σ d̄_i = -m_l c_i
+    nw = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    sd = c[_C_SD + 3 * i:_C_SD + 3 * i + 3]
+    nsd = np.sqrt(sd[0] * sd[0] + sd[1] * sd[1] + sd[2] * sd[2])
+    lam = K * (1.0 / ml - L / nw)  # λ_i
+    mu = K * L * (1.0 / nsd - 1.0 / nw)  # μ_i
+    u = np.empty(3)
+    for k in range(3):
+        kz = c[_C_KD + k] * (delta[i, k] + alpha[k]) + c[_C_KE + k] * eps[i, k]  # K_z (z_i + R α)
+        u[k] = c[_C_UBAR + 3 * i + k] + lam * nu[k] + mu * sd[k] + m * kz  # (31)
+    return u
+
+
+@njit(cache=True)
+def ctc_step_kernel(r_v, v_v, r_l, v_l, r_r, v_r, alpha_warm, c, tol, maxit):
+    """Errors, α by Newton, and u for both vehicles from ONE view of the formation.
+
+    ``alpha_warm`` is the warm start in the shifted variable w = ρ + α (α enters (38) only
+    through β_i = M w + Σ d̄_i): the iteration starts from α = w_prev - ρ, so a jump of the
+    reference (TC1's step) does not move the start away from the cables' trim geometry.
+    Pass zeros for a cold start (α = -ρ, i.e. β_i = Σ d̄_i, the trim cable vectors).
+    Returns (u (2,3), alpha (3,), converged, iterations, residual).
+    """
+    m, ml, M = c[_C_M], c[_C_ML], c[_C_MT]
+    rho = np.empty(3)
+    sigma = np.empty(3)
+    delta = np.empty((2, 3))
+    eps = np.empty((2, 3))
+    for k in range(3):
+        rk = (m * (r_v[0, k] + r_v[1, k]) + ml * r_l[k]) / M
+        vk = (m * (v_v[0, k] + v_v[1, k]) + ml * v_l[k]) / M
+        rho[k] = r_r[k] - rk
+        sigma[k] = v_r[k] - vk
+        for i in range(2):
+            delta[i, k] = r_r[k] + c[_C_DBAR + 3 * i + k] - r_v[i, k]
+            eps[i, k] = v_r[k] - v_v[i, k]
+    alpha, ok, it, nr = solve_alpha_newton(rho, sigma, alpha_warm - rho, c, tol, maxit)
+    u = np.empty((2, 3))
+    for i in range(2):
+        u[i] = ctc_thrust_kernel(i, delta, eps, rho, alpha, c)
+    return u, alpha, ok, it, nr
+
+
+def ctc_thrust_reference(design: CTCDesign, i: int, delta, eps, rho, alpha) -> np.ndarray:
+    """Readable numpy transcription of (31)-(37) for vehicle i (tests hold the kernel equal to it)."""
+    m, ml, M, K, L = design.m, design.ml, design.M, design.K, design.L
+    j = 1 - i
+    Sd = design.trim.Sigma_d[i]
+    nu = M * rho - (m + ml) * delta[i] - m * delta[j]
+    lam = K * (1 / ml - L / np.linalg.norm(nu + Sd))
+    mu = K * L * (1 / np.linalg.norm(Sd) - 1 / np.linalg.norm(nu + Sd))
+    Kz = np.hstack([np.diag(design.k_delta), np.diag(design.k_eps)])
+    z_i = np.concatenate([delta[i], eps[i]])
+    R = np.vstack([np.eye(3), np.zeros((3, 3))])
+    return design.trim.u_bar[i] + lam * nu + mu * Sd + m * Kz @ (z_i + R @ alpha)
+
+
+# --------------------------------------------------------------------------- controller object
+@dataclass
+class AlphaStatus:
+    converged: bool = True
+    iterations: int = 0
+    residual: float = 0.0
+
+
+class CooperativeTransportController:
+    """The CTC as a 100 Hz cooperative layer: ``update(t, views, ref) -> [ThrustSetpoint] * 2``.
+
+    Each vehicle computes its own u_i from its own view of the formation (its own state fresh,
+    the other vehicle's and the load's as received over the link). α is solved per view.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    solver : 'newton' (warm-started, compiled) or 'lm' (Levenberg–Marquardt from zero, as the paper)
+    gains : CTCGains, optional  override the scenario's gains
+    raise_on_failure : raise :class:`AlphaSolveError` when (38) does not converge
+    """
+
+    def __init__(self, scenario: Scenario, solver: str | None = None, gains=None,
+                 raise_on_failure: bool = True, maxit: int = 50):
+        self.scenario = scenario
+        self.design = CTCDesign.from_scenario(scenario, gains)
+        self.solver = solver or scenario.sim.alpha_solver
+        if self.solver not in ("newton", "lm"):
+            raise ValueError(f"solver = {self.solver!r}: must be 'newton' or 'lm'")
+        self.raise_on_failure = raise_on_failure
+        self.maxit = maxit
+        self.tol = alpha_tolerance(self.design.consts)
+        self.reset()
+
+    def reset(self) -> None:
+        self.alpha = np.zeros((2, 3))  # last α per vehicle view
+        self.w = np.zeros((2, 3))  # last ρ + α per vehicle view (Newton warm start)
+        self.status = AlphaStatus()
+
+    def compute(self, view: FormationView, ref: ReferenceSample, i: int):
+        """u_i [N] and α for vehicle i from one view."""
+        c = self.design.consts
+        r_v = np.ascontiguousarray(view.r_vehicles, dtype=float)
+        v_v = np.ascontiguousarray(view.v_vehicles, dtype=float)
+        r_l = np.ascontiguousarray(view.r_load, dtype=float)
+        v_l = np.ascontiguousarray(view.v_load, dtype=float)
+        r_r = np.ascontiguousarray(ref.r, dtype=float)
+        v_r = np.ascontiguousarray(ref.v, dtype=float)
+        if self.solver == "newton":
+            u, alpha, ok, it, nr = ctc_step_kernel(r_v, v_v, r_l, v_l, r_r, v_r, self.w[i], c,
+                                                   self.tol, self.maxit)
+            ui = u[i]
+            rho = error_variables(r_v, v_v, r_l, v_l, r_r, v_r, self.design.trim.d_bar,
+                                  self.design.m, self.design.ml)[0]
+            self.w[i] = rho + alpha
+        else:
+            rho, sigma, delta, eps = error_variables(r_v, v_v, r_l, v_l, r_r, v_r,
+                                                     self.design.trim.d_bar, self.design.m, self.design.ml)
+            alpha, ok, it, nr = solve_alpha_lm(rho, sigma, c, self.tol)
+            ui = ctc_thrust_kernel(i, delta, eps, rho, alpha, c)
+        self.status = AlphaStatus(bool(ok), int(it), float(nr))
+        if not ok:
+            x = np.concatenate(error_variables(r_v, v_v, r_l, v_l, r_r, v_r, self.design.trim.d_bar,
+                                               self.design.m, self.design.ml)[:2])
+            if self.raise_on_failure:
+                raise AlphaSolveError(float(nr), int(it), x)
+        self.alpha[i] = alpha
+        return ui, alpha
+
+    def update(self, t: float, views: Sequence[FormationView], ref: ReferenceSample) -> list[ThrustSetpoint]:
+        out = []
+        for i, view in enumerate(views):
+            ui, _ = self.compute(view, ref, i)
+            out.append(ThrustSetpoint(force=ui, yaw=0.0))
+        return out

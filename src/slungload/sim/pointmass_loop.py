@@ -1,0 +1,103 @@
+"""Simulation loop for the design-model (point-mass) plant.
+
+Fixed-step RK4 at ``sim.dt`` (200 Hz); the cooperative controller runs every
+``sim.controller_dt`` (100 Hz) and its thrust forces are held (zero-order hold) in between.
+The controller sees the true states; with ``link.delay > 0`` each vehicle sees the other
+vehicle and the load as they were ``delay`` seconds earlier (its own state fresh), with the
+scenario's packet loss (hold the last value received).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from slungload.control.ctc import AlphaSolveError, CooperativeTransportController
+from slungload.control.interfaces import FormationView
+from slungload.control.reference import make_reference
+from slungload.model import pointmass as pm
+from slungload.model.geometry import initial_load_position, trim_for
+from slungload.scenario.spec import Scenario
+from slungload.sim.result import EndReason, Result, ResultBuilder
+
+
+class _DelayedViews:
+    """Each vehicle's view: own state now, everything else ``delay`` late through a lossy link."""
+
+    def __init__(self, delay: float, loss: float, ctrl_dt: float, rng: np.random.Generator):
+        self.lag = int(round(delay / ctrl_dt))
+        self.loss = loss
+        self.rng = rng
+        self.history: list[tuple] = []
+        self.held: list[tuple | None] = [None, None]
+
+    def views(self, t, rv, vv, rl, vl) -> list[FormationView]:
+        self.history.append((rv.copy(), vv.copy(), rl.copy(), vl.copy()))
+        if len(self.history) > self.lag + 1:
+            self.history.pop(0)
+        old = self.history[0]  # the packet sent `lag` control steps ago (or the oldest one)
+        out = []
+        for i in range(2):
+            if self.held[i] is None or self.loss == 0.0 or self.rng.random() >= self.loss:
+                self.held[i] = old
+            orv, ovv, orl, ovl = self.held[i]
+            r_v, v_v = orv.copy(), ovv.copy()
+            r_v[i], v_v[i] = rv[i], vv[i]
+            out.append(FormationView(t, r_v, v_v, orl, ovl))
+        return out
+
+
+def run_pointmass(sc: Scenario, controller=None) -> Result:
+    """Fly ``sc`` on the point-mass plant with the CTC (or a given cooperative controller)."""
+    wall0 = time.perf_counter()
+    if sc.controller != "ctc" and controller is None:
+        raise ValueError(f"controller = {sc.controller!r}: the point-mass loop flies the CTC only "
+                         "(the VC needs the attitude dynamics of the hi-fi plant)")
+    trim = trim_for(sc)
+    p = pm.pack_pointmass(sc)
+    rl0 = initial_load_position(sc)
+    x = pm.pack_state(sc.initial.r_vehicles, sc.initial.v_vehicles, rl0, np.zeros(3))
+    rv, vv, rl, vl = pm.unpack_state(x)
+    cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
+    ctrl = controller if controller is not None else CooperativeTransportController(sc)
+    ctrl.reset()
+    rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))
+    link = _DelayedViews(sc.link.delay, sc.link.loss_probability, sc.sim.controller_dt, rng)
+
+    dt = sc.sim.dt
+    ratio = int(round(sc.sim.controller_dt / dt))
+    n_steps = int(round(sc.sim.t_final / dt))
+    rec = ResultBuilder(sc)
+    u = trim.u_bar.copy()
+    alpha = np.zeros((2, 3))
+    rs = None
+    reason, message = EndReason.TIME_UP, ""
+    for k in range(n_steps + 1):
+        t = k * dt
+        rv, vv, rl, vl = pm.unpack_state(x)
+        if k % ratio == 0:
+            cog = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+            rs = ref.sample(t, rv, cog, sc.sim.controller_dt)
+            try:
+                sps = ctrl.update(t, link.views(t, rv, vv, rl, vl), rs)
+            except AlphaSolveError as exc:
+                reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
+                break
+            u = np.array([s.force for s in sps])
+            if hasattr(ctrl, "alpha"):
+                alpha = np.array(ctrl.alpha)
+        xd = pm.rhs(t, x, u, p)
+        if k % sc.sim.record_every == 0:
+            rec.append(t=t, r_vehicles=rv, v_vehicles=vv, r_load=rl, v_load=vl, a_load=xd[15:18],
+                       r_ref=rs.r, v_ref=rs.v, a_ref=rs.a, tension=pm.tensions(x, p), thrust_cmd=u,
+                       thrust=u, waypoint_index=rs.waypoint_index, alpha=alpha)
+        if k == n_steps:
+            break
+        x = pm.rk4_step(t, x, u, p, dt)
+        if not np.all(np.isfinite(x)):
+            reason, message = EndReason.DIVERGED, f"t = {t + dt:.3f} s: state is not finite"
+            break
+        if getattr(rs, "finished", False) and sc.sim.stop_at_maneuver_end:
+            pass  # the maneuver-end stop is decided by the metrics; keep flying to t_final
+    return rec.build(reason, message, wall_time=time.perf_counter() - wall0)

@@ -1,0 +1,149 @@
+"""The Cooperative Transportation Controller (31)-(38): algebra, α, and what Appendix B relies on."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from slungload import load_scenario
+from slungload.control.ctc import (CTCDesign, CooperativeTransportController, alpha_residual_kernel,
+                                   alpha_tolerance, ctc_step_kernel, ctc_thrust_kernel,
+                                   ctc_thrust_reference, error_variables, solve_alpha_lm,
+                                   solve_alpha_newton)
+from slungload.control.interfaces import FormationView, ReferenceSample
+from slungload.model import pointmass as pm
+from slungload.scenario.spec import G0
+
+SC = load_scenario("tc1", model="pointmass")
+D = CTCDesign.from_scenario(SC)
+C = D.consts
+TOL = alpha_tolerance(C)
+vec3 = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array)
+
+
+def test_newton_handles_a_15m_reference_jump_from_a_cold_start():
+    """TC1's step: ρ jumps to 15 m; the paper's LM from zero and our Newton find the same α."""
+    rho, sigma = np.array([15.0, 0, 0]), np.zeros(3)
+    a, ok, it, _ = solve_alpha_newton(rho, sigma, -rho, C, TOL, 100)
+    a_lm, ok_lm, _, _ = solve_alpha_lm(rho, sigma, C, TOL)
+    assert ok and ok_lm and it < 25
+    np.testing.assert_allclose(a, a_lm, atol=1e-6)
+
+
+def test_alpha_of_zero_is_zero():
+    a, ok, it, nr = solve_alpha_newton(np.zeros(3), np.zeros(3), np.zeros(3), C, TOL, 50)
+    assert ok and it == 0 and np.all(a == 0)
+    a2, ok2, _, _ = solve_alpha_lm(np.zeros(3), np.zeros(3), C, TOL)
+    assert ok2 and np.linalg.norm(a2) < 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec3, vec3, st.floats(0.1, 5.0))
+def test_alpha_solves_38_and_lm_agrees_with_newton(rho, sigma, scale):
+    rho, sigma = rho * scale, sigma * scale / 5
+    a, ok, _, nr = solve_alpha_newton(rho, sigma, -rho, C, TOL, 100)
+    assert ok and nr <= TOL
+    assert np.linalg.norm(alpha_residual_kernel(a, rho, sigma, C)) <= TOL
+    a_lm, ok_lm, _, _ = solve_alpha_lm(rho, sigma, C, TOL)
+    assert ok_lm
+    # both meet |r| <= 1 mN; across the soft out-of-plane direction (∂r/∂α_x ~ M (T_1+T_2)/(m_l L̄)
+    # ~ 270 N/m) that leaves α uncertain by ~4 µm, i.e. m K_δ Δα ~ 1e-4 N of thrust
+    np.testing.assert_allclose(a, a_lm, atol=1e-5)
+    # warm start from a nearby solution converges to the same α
+    a_w, ok_w, _, _ = solve_alpha_newton(rho, sigma, a + 1e-3, C, TOL, 100)
+    assert ok_w
+    np.testing.assert_allclose(a_w, a, atol=1e-9)
+
+
+def _random_state(rng, spread=1.0):
+    """A random state with both cables taut (the design model's bilateral Hooke cable and the
+    plant's unilateral one agree only then)."""
+    tr = D.trim
+    r_r = np.array([3.0, -2.0, -12.0])
+    while True:
+        rv = r_r + tr.d_bar + spread * rng.normal(size=(2, 3)) * 0.3
+        rl = 0.5 * (rv[0] + tr.c_bar[0] + rv[1] + tr.c_bar[1]) + rng.normal(size=3) * 0.05
+        if all(np.linalg.norm(rl - r) > D.L for r in rv):
+            break
+    vv = spread * rng.normal(size=(2, 3))
+    vl = spread * rng.normal(size=3)
+    v_r = spread * rng.normal(size=3) * 0.5
+    return rv, vv, rl, vl, r_r, v_r
+
+
+def test_kernel_equals_readable_reference():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        rv, vv, rl, vl, r_r, v_r = _random_state(rng)
+        rho, sigma, delta, eps = error_variables(rv, vv, rl, vl, r_r, v_r, D.trim.d_bar, D.m, D.ml)
+        a, ok, _, _ = solve_alpha_newton(rho, sigma, -rho, C, TOL, 100)
+        assert ok
+        for i in range(2):
+            np.testing.assert_allclose(ctc_thrust_kernel(i, delta, eps, rho, a, C),
+                                       ctc_thrust_reference(D, i, delta, eps, rho, a), rtol=1e-12, atol=1e-9)
+
+
+def test_cable_force_deviation_is_cancelled():
+    """With the undamped Hooke cable of the design model, (31) leaves m v̇_i = m K_z (z_i + R α):
+    dε_i/dt = -K_δ(δ_i + α) - K_ε ε_i (Appendix B)."""
+    p = pm.pack_pointmass(SC, damping=False, drag=False)
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        rv, vv, rl, vl, r_r, v_r = _random_state(rng)
+        u, a, ok, _, _ = ctc_step_kernel(rv, vv, rl, vl, r_r, v_r, np.zeros(3), C, TOL, 100)
+        assert ok
+        rho, sigma, delta, eps = error_variables(rv, vv, rl, vl, r_r, v_r, D.trim.d_bar, D.m, D.ml)
+        xd = pm.rhs(0.0, pm.pack_state(rv, vv, rl, vl), u, p)
+        for i, sl in enumerate(pm.IDX_V):
+            expected = D.k_delta * (delta[i] + a) + D.k_eps * eps[i]
+            np.testing.assert_allclose(xd[sl], expected, atol=1e-8 * G0)
+
+
+def test_slow_manifold_gives_cog_acceleration_Kx_x():
+    """On δ_i = -α, ε_i = 0 the CoG accelerates as K_x x, i.e. dσ/dt = -K_x x (A17)."""
+    p = pm.pack_pointmass(SC, damping=False, drag=False)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        rho, sigma = rng.normal(size=3) * 2, rng.normal(size=3) * 0.5
+        r_r, v_r = np.array([1.0, 2.0, -10.0]), rng.normal(size=3) * 0.3
+        a, ok, _, _ = solve_alpha_newton(rho, sigma, -rho, C, TOL, 100)
+        assert ok
+        rv = r_r + D.trim.d_bar + a  # δ_i = -α
+        vv = np.stack([v_r, v_r])  # ε_i = 0
+        r = r_r - rho
+        v = v_r - sigma
+        rl = (D.M * r - D.m * rv.sum(0)) / D.ml
+        vl = (D.M * v - D.m * vv.sum(0)) / D.ml
+        u, a2, ok2, _, _ = ctc_step_kernel(rv, vv, rl, vl, r_r, v_r, a + rho, C, TOL, 100)
+        assert ok2
+        xd = pm.rhs(0.0, pm.pack_state(rv, vv, rl, vl), u, p)
+        acc_cog = (D.m * (xd[3:6] + xd[9:12]) + D.ml * xd[15:18]) / D.M
+        # to the α tolerance (1e-6 m_l g over M)
+        np.testing.assert_allclose(acc_cog, D.k_rho * rho + D.k_sigma * sigma, atol=1e-5)
+
+
+def test_trim_is_an_equilibrium_of_plant_and_controller():
+    tr = D.trim
+    r_r = np.array([0.0, 0.0, -11.3895])
+    rv = r_r + tr.d_bar
+    rl = rv[0] + tr.c_bar[0]
+    p = pm.pack_pointmass(SC, damping=True, drag=True, rho=1.2)
+    x = pm.pack_state(rv, np.zeros((2, 3)), rl, np.zeros(3))
+    np.testing.assert_allclose(pm.rhs(0.0, x, tr.u_bar, p), 0.0, atol=1e-9)
+    u, a, ok, _, _ = ctc_step_kernel(rv, np.zeros((2, 3)), rl, np.zeros(3), r_r, np.zeros(3), np.zeros(3), C, TOL, 50)
+    assert ok and np.linalg.norm(a) < 1e-9
+    np.testing.assert_allclose(u, tr.u_bar, atol=1e-6)
+
+
+def test_controller_object_views_and_solvers_agree():
+    rng = np.random.default_rng(5)
+    rv, vv, rl, vl, r_r, v_r = _random_state(rng)
+    view = FormationView(0.0, rv, vv, rl, vl)
+    ref = ReferenceSample(r_r, v_r, np.zeros(3))
+    newton = CooperativeTransportController(SC, solver="newton").update(0.0, [view, view], ref)
+    lm = CooperativeTransportController(SC, solver="lm").update(0.0, [view, view], ref)
+    for a, b in zip(newton, lm):
+        np.testing.assert_allclose(a.force, b.force, rtol=1e-6, atol=1e-4)
+
+
+def test_bad_solver_name_refused():
+    with pytest.raises(ValueError, match="solver"):
+        CooperativeTransportController(SC, solver="bisection")

@@ -211,6 +211,18 @@ def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
         r = alpha_residual_kernel(alpha, rho, sigma, c)
         nr = np.sqrt(np.sum(r * r))
         it += 1
+    if nr <= tol and it > 0:
+        # one polishing step: quadratic convergence takes α to rounding, so the answer does not
+        # depend on where the iteration entered the tolerance ball (µm across the soft direction)
+        J = alpha_jacobian_kernel(alpha, rho, c)
+        step = np.linalg.solve(J, -r)
+        for k in range(3):
+            trial[k] = alpha[k] + step[k]
+        rt = alpha_residual_kernel(trial, rho, sigma, c)
+        nt = np.sqrt(np.sum(rt * rt))
+        if nt <= nr:
+            alpha[:] = trial
+            nr = nt
     return alpha, nr <= tol, it, nr
 
 
@@ -225,7 +237,22 @@ def solve_alpha_lm(rho, sigma, c, tol):
                         method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=5000)
     a = np.asarray(res.x, float)
     nr = float(np.linalg.norm(alpha_residual_kernel(a, rho, sigma, c)))
-    return a, nr <= tol, int(res.nfev), nr
+    return a, bool(nr <= tol and alpha_is_physical(a, rho, c)), int(res.nfev), nr
+
+
+def alpha_is_physical(alpha, rho, c) -> bool:
+    """Both model cables stretched at the solution: |β_i| = m_l |c_i| > m_l L.
+
+    (38) has spurious roots with a compressed (bilateral Hooke) cable; LM from α = 0 can land on
+    one (e.g. ρ = [0, 0, 3] m in TC1: the load level with the vehicles). Such a root is reported
+    as a failed solve, not used.
+    """
+    ml, M, L = c[_C_ML], c[_C_MT], c[_C_L]
+    for i in range(2):
+        b = M * (np.asarray(rho) + np.asarray(alpha)) + c[_C_SD + 3 * i:_C_SD + 3 * i + 3]
+        if np.linalg.norm(b) <= ml * L:
+            return False
+    return True
 
 
 def alpha_tolerance(c) -> float:
@@ -284,6 +311,12 @@ def ctc_step_kernel(r_v, v_v, r_l, v_l, r_r, v_r, alpha_warm, c, tol, maxit):
             delta[i, k] = r_r[k] + c[_C_DBAR + 3 * i + k] - r_v[i, k]
             eps[i, k] = v_r[k] - v_v[i, k]
     alpha, ok, it, nr = solve_alpha_newton(rho, sigma, alpha_warm - rho, c, tol, maxit)
+    for i in range(2):  # physical root only: both model cables stretched (see alpha_is_physical)
+        b0 = M * (rho[0] + alpha[0]) + c[_C_SD + 3 * i]
+        b1 = M * (rho[1] + alpha[1]) + c[_C_SD + 3 * i + 1]
+        b2 = M * (rho[2] + alpha[2]) + c[_C_SD + 3 * i + 2]
+        if np.sqrt(b0 * b0 + b1 * b1 + b2 * b2) <= ml * c[_C_L]:
+            ok = False
     u = np.empty((2, 3))
     for i in range(2):
         u[i] = ctc_thrust_kernel(i, delta, eps, rho, alpha, c)

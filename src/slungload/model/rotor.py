@@ -93,6 +93,7 @@ WARM_START_WIDTH = 1e-3  # warm-start half-width: delta = WARM_START_WIDTH (1 + 
 COAX_TOL = 1e-9  # Gauss-Seidel: stop when no v_i changes by more than this [m/s]
 COAX_MAX_SWEEPS = 50
 TIP_LOSS_B_MIN = 0.5  # floor on B, reached only at C_T >= 0.5 (far outside any trim) [-]
+TIP_LOSS_BLEND = 0.05  # sqrt(2 C_T) below which B uses its tangent line (C_T < 0.00125) [-]
 PROFILE_MU_FACTOR = 4.65  # profile power growth with advance ratio, (1 + 4.65 mu^2)
 _EPS = np.finfo(float).eps
 
@@ -119,14 +120,28 @@ def pack_rotor(rotor: RotorParams) -> np.ndarray:
 
 # =========================================================================== numba kernel
 @njit(cache=True, inline="always")
+def _tip_loss_factor(ct, n_blades):
+    """Prandtl tip-loss radius B = 1 - sqrt(2 |C_T|)/N_b, with a C1 tangent-line blend below
+    sqrt(2 |C_T|) = TIP_LOSS_BLEND.
+
+    The bare square root has infinite slope at C_T = 0, which makes the inflow equation
+    multi-valued near zero thrust (a lower rotor deep in the upper wake, fast climb); the
+    tangent line (s0 + 2|C_T|/s0)/2 keeps dB/dC_T finite there. Hover (C_T ~ 0.014) is untouched.
+    """
+    y = 2.0 * abs(ct)
+    s0 = TIP_LOSS_BLEND
+    s = math.sqrt(y) if y >= s0 * s0 else 0.5 * (s0 + y / s0)
+    return max(1.0 - s / n_blades, TIP_LOSS_B_MIN)
+
+
+@njit(cache=True, inline="always")
 def _blade_thrust(v, U, vz, vxy2, pr):
     """Blade-element thrust per unit rho A, T/(rho A) [m^2/s^2], at induced velocity v."""
     vm = math.sqrt(vxy2 + (vz + v) * (vz + v))
+    B = 1.0
     if pr[I_TIP_LOSS] > 0.5:
         ct = 2.0 * v * vm / (U * U)  # momentum C_T; equals the blade C_T at the root
-        B = max(1.0 - math.sqrt(2.0 * abs(ct)) / pr[I_N_BLADES], TIP_LOSS_B_MIN)
-    else:
-        B = 1.0
+        B = _tip_loss_factor(ct, pr[I_N_BLADES])
     B2 = B * B
     th0 = pr[I_THETA0]
     tht = pr[I_THETA_T]
@@ -506,8 +521,10 @@ def rotor_forces_reference(omega, v_rel_b, rho, pr, upper, partner, vi_guess):
     def blade_thrust(v, U, vz, vxy2):  # T / (rho A)
         B = 1.0
         if tip_loss:
-            ct = 2.0 * v * np.sqrt(vxy2 + (vz + v) ** 2) / U**2
-            B = max(1.0 - np.sqrt(2.0 * abs(ct)) / n_blades, TIP_LOSS_B_MIN)
+            y = 4.0 * abs(v) * np.sqrt(vxy2 + (vz + v) ** 2) / U**2  # 2 |C_T| from momentum
+            s0 = TIP_LOSS_BLEND
+            s = np.sqrt(y) if y >= s0**2 else (s0 + y / s0) / 2  # C1 blend near zero thrust
+            B = max(1.0 - s / n_blades, TIP_LOSS_B_MIN)
         return 0.5 * sigma * a_lift * (theta0 * (B**3 * U**2 / 3 + B * vxy2 / 2)
                                        + theta_t * (B**4 * U**2 / 4 + B**2 * vxy2 / 4)
                                        - U * (vz + v) * B**2 / 2)

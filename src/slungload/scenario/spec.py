@@ -406,10 +406,12 @@ class WindParams:
     gust_amplitude_ned: Any = (0.0, 0.0, 0.0)  # V_m of the 1-cosine gust, NED [m/s]
     gust_length: float = 20.0  # d_m, half-wavelength distance [m]
     gust_start: float = 10.0  # time the gust begins [s]
+    gust_shape: str = "bump"  # "bump": full 1-cosine over 2 d_m; "ramp": MIL-F-8785C rise over d_m, then hold
 
     def __post_init__(self):
         _choice(self, "kind", {"none", "constant", "dryden", "gust", "dryden+constant"})
         _choice(self, "turbulence", {"light", "moderate", "severe"})
+        _choice(self, "gust_shape", {"bump", "ramp"})
         _vec(self, "mean_ned", 3)
         _vec(self, "gust_amplitude_ned", 3)
         _num(self, "airspeed_floor", positive=True)
@@ -425,11 +427,18 @@ class SensorParams:
     rate_noise_deg_s: float = 0.1  # sigma_omega [deg/s]
     position_noise: float = 0.0  # [m] (not in the paper)
     velocity_noise: float = 0.0  # [m/s] (not in the paper)
-    enabled: bool = True
+    enabled: bool = True  # False: no noise (the sensor is still at its mounting point)
+    # False (paper, "sensor positioning errors"): the flight stack takes the position and
+    # velocity of the on-board computer (VehicleParams.sensor) for those of the CG.
+    # True: the lever arm is compensated and the stack gets the CG's.
+    lever_arm_correction: bool = False
 
     def __post_init__(self):
         for nm in ("euler_noise_deg", "rate_noise_deg_s", "position_noise", "velocity_noise"):
             _num(self, nm, nonneg=True)
+        for nm in ("enabled", "lever_arm_correction"):
+            if not isinstance(getattr(self, nm), (bool, np.bool_)):
+                raise ScenarioError(f"sensors.{nm}", getattr(self, nm), "expected true or false")
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,23 @@ Modules: ``spec`` (campaign files and validation), ``plan`` (expansion into runs
 ``execute`` (one run -> one row, in a worker), ``backends`` (process pool, Dask), ``store``
 (Parquet parts, resume), ``summary`` (statistics, figures, summary.md), ``engine``
 (``run_campaign``), ``cli`` (the ``slungload campaign`` subcommand).
+
+Names are imported on first use: a worker process unpickling ``execute_run`` then loads
+neither pandas nor matplotlib.
 """
-from slungload.campaign.cli import add_campaign_parser, cli_main, run_campaign_command  # noqa: F401
-from slungload.campaign.engine import CampaignOutcome, run_campaign  # noqa: F401
-from slungload.campaign.execute import RunOutcome, default_runner, execute_run  # noqa: F401
-from slungload.campaign.plan import RunSpec, expand, parameter_rng, sample_seed  # noqa: F401
-from slungload.campaign.spec import CampaignError, CampaignSpec, load_campaign, parse_campaign  # noqa: F401
+from importlib import import_module
+
+_EXPORTS = {
+    "add_campaign_parser": "cli", "cli_main": "cli", "run_campaign_command": "cli",
+    "CampaignOutcome": "engine", "run_campaign": "engine",
+    "RunOutcome": "execute", "default_runner": "execute", "execute_run": "execute",
+    "RunSpec": "plan", "expand": "plan", "parameter_rng": "plan", "sample_seed": "plan",
+    "CampaignError": "spec", "CampaignSpec": "spec", "load_campaign": "spec", "parse_campaign": "spec",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(import_module(f"slungload.campaign.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'slungload.campaign' has no attribute {name!r}")

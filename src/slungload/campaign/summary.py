@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from slungload.campaign.execute import FIXED_COLUMNS, TAIL_COLUMNS
 from slungload.campaign.spec import CampaignSpec, _plain
@@ -79,6 +78,8 @@ def _slug(s: str) -> str:
 
 def plot_distributions(table: pd.DataFrame, spec: CampaignSpec, folder: Path) -> list[Path]:
     """One PNG per indicator: box plot and the individual runs, per controller."""
+    from matplotlib.figure import Figure  # no pyplot: no global figure state, no GUI backend
+
     ok = _ok(table)
     paths = []
     rng = np.random.default_rng(0)  # jitter of the dots only
@@ -105,6 +106,8 @@ def plot_distributions(table: pd.DataFrame, spec: CampaignSpec, folder: Path) ->
 
 def plot_versus_parameters(table: pd.DataFrame, spec: CampaignSpec, folder: Path) -> list[Path]:
     """One PNG per indicator: the indicator against each varied value, one colour per controller."""
+    from matplotlib.figure import Figure
+
     ok = _ok(table)
     params = [p for p in param_columns(table, spec) if ok[p].nunique() > 1] if len(ok) else []
     paths = []

@@ -33,23 +33,27 @@ flows down through it, i.e. in climb), V_xy the edgewise speed and v the induced
   sweeps to a tighter tolerance. Both converge to the same consistent pair.
 * Below omega_min, T = Q = v = 0.
 
-Root bracket. The outer bracket is [-(|V| + 200), |V| + 200] m/s (hifi-model.md). Inside it,
-the bracket is narrowed to the interval where g is provably increasing, so that Brent's
-method returns the physical root and no other (g can have three roots in steep descent):
+Root bracket and regimes. The outer bracket is [-(|V| + 200), |V| + 200] m/s
+(hifi-model.md). Inside it the bracket is narrowed to an interval where the residual is
+increasing, so that Brent's method returns the physical root and no other (the Glauert
+equation has up to three roots in steep descent):
 
-* V_z >= 0, g(0) <= 0 (hover, climb): [0, hi].                      -> NORMAL
-* V_z >= 0, g(0) > 0 (climb faster than the zero-thrust speed, thrust < 0):
-  [-V_z/2, 0], the windmill-brake branch of momentum theory (modelled, not clipped). -> CLIMB_WINDMILL
-* V_z < 0 with V_xy^2 >= V_z^2/8 (descent with enough edgewise speed): g is increasing on the
-  whole line, [lo, hi].                                        -> NORMAL or WINDMILL_BRAKE
-* V_z < 0 with V_xy^2 < V_z^2/8 (steep, nearly axial descent, d = -V_z):
-  - if g(d/2) >= 0 the windmill-brake root (far wake going up, momentum valid) on [0, d/2]; -> WINDMILL_BRAKE
-  - otherwise momentum theory has no valid solution: vortex-ring state. The continuation of
-    the normal-state root (the largest root) is returned and the rotor FLAGGED VRS; no
-    empirical correction is applied.                                                  -> VRS
-A warm start narrows the bracket to [guess - delta, guess + delta] when that still brackets
-the root, otherwise to the side of the regime bracket that does; the solve is always a
-bracketed Brent solve to INFLOW_XTOL.
+* V_z >= 0, g(0) <= 0 (hover, climb): [0, hi].                                   -> NORMAL
+* V_z >= 0, g(0) > 0 (climb faster than the zero-thrust speed): negative thrust, modelled
+  by the windmill-brake branch of momentum theory on [-V_z/2, 0].           -> CLIMB_WINDMILL
+* V_z < 0 with 8 V_xy^2 >= V_z^2 (descent with edgewise speed): v V_m is increasing in v
+  for every v, so g has one root on [lo, hi].                    -> NORMAL or WINDMILL_BRAKE
+* V_z < 0 with 8 V_xy^2 < V_z^2 (steep, nearly axial descent): momentum theory is invalid in
+  the vortex-ring state (-2 < V_z/v_h < 0) and its roots jump between branches, which made
+  coaxial pairs fail to converge. Corrected: the residual is blended,
+      F(v) = (1 - w) (v - T/(2 rho A V_m)) + w (v - v_emp(v_h, V_z)),  w = 1 - 8 V_xy^2 / V_z^2,
+  where v_h = sqrt(T/(2 rho A)) and v_emp is the empirical axial induced-velocity curve
+  (Leishman's quartic fit in VRS, joined to the windmill-brake branch at V_z/v_h = -2; see
+  :func:`_empirical_axial_inflow`). w = 0 on the boundary, so the induced velocity is
+  continuous there; F is solved on [0, hi]. Flagged VRS when -2 < V_z/v_h < 0,
+  WINDMILL_BRAKE below.                                                 -> VRS / WINDMILL_BRAKE
+A warm start narrows the bracket to [guess - delta, guess + delta], widened x8 until it holds
+the root; every solve is a bracketed Brent solve to INFLOW_XTOL.
 """
 from __future__ import annotations
 
@@ -91,9 +95,12 @@ BRENT_MAXITER = 100
 BRACKET_MARGIN = 200.0  # outer bracket half-width beyond |V| [m/s], hifi-model.md
 WARM_START_WIDTH = 1e-3  # warm-start half-width: delta = WARM_START_WIDTH (1 + |guess|) [m/s]
 COAX_TOL = 1e-9  # Gauss-Seidel: stop when no v_i changes by more than this [m/s]
-COAX_MAX_SWEEPS = 50
+COAX_MAX_SWEEPS = 50  # Newton iterations per coaxial pair in the kernel
+REFERENCE_MAX_SWEEPS = 1000  # Gauss-Seidel sweeps in the reference (it contracts slowly near folds)
 TIP_LOSS_B_MIN = 0.5  # floor on B, reached only at C_T >= 0.5 (far outside any trim) [-]
 TIP_LOSS_BLEND = 0.05  # sqrt(2 C_T) below which B uses its tangent line (C_T < 0.00125) [-]
+VRS_K1, VRS_K2, VRS_K3, VRS_K4 = -1.125, -1.372, -1.718, -0.655  # Leishman's VRS fit [-]
+VRS_K1_JOIN = 0.013  # shifts k1 so the fit gives v/vh = 1 at V_z/v_h = -2 (1.026 unshifted) [-]
 PROFILE_MU_FACTOR = 4.65  # profile power growth with advance ratio, (1 + 4.65 mu^2)
 _EPS = np.finfo(float).eps
 
@@ -152,14 +159,43 @@ def _blade_thrust(v, U, vz, vxy2, pr):
 
 
 @njit(cache=True, inline="always")
-def _residual(v, U, vz, vxy2, pr):
-    """Glauert inflow residual per unit rho A: g(v) = 2 v V_m - T(v)/(rho A)."""
+def _empirical_axial_inflow(vh, vz):
+    """Induced velocity [m/s] in axial descent from the empirical universal inflow curve.
+
+    vh = sqrt(T/(2 rho A)) [m/s] is the hover induced velocity at the current thrust, vz < 0.
+    For -2 <= x = vz/vh <= 0 (vortex-ring state): Leishman's quartic fit (Principles of
+    Helicopter Aerodynamics, 2nd ed., Sec. 2.14) v/vh = kappa + k1 x + k2 x^2 + k3 x^3 + k4 x^4
+    with kappa = 1 (the induced power factor is applied to the torque, not here) and k1 raised
+    by VRS_K1_JOIN so the curve meets the windmill-brake branch exactly at x = -2. Below
+    x = -2: windmill-brake momentum theory, v = d/2 - sqrt(d^2/4 - vh^2), d = -vz.
+    """
+    d = -vz
+    if d >= 2.0 * vh:
+        return 0.5 * d - math.sqrt(max(0.25 * d * d - vh * vh, 0.0))
+    x = vz / vh
+    y = 1.0 + x * (VRS_K1 + VRS_K1_JOIN + x * (VRS_K2 + x * (VRS_K3 + x * VRS_K4)))
+    return vh * y
+
+
+@njit(cache=True, inline="always")
+def _residual(v, U, vz, vxy2, w, pr):
+    """Inflow residual, increasing through the physical root.
+
+    w = 0: Glauert momentum, per unit rho A, g(v) = 2 v V_m - T(v)/(rho A) [m^2/s^2].
+    w > 0 (steep descent): F(v) = (1 - w)(v - T/(2 rho A V_m)) + w (v - v_emp) [m/s].
+    """
     vm = math.sqrt(vxy2 + (vz + v) * (vz + v))
-    return 2.0 * v * vm - _blade_thrust(v, U, vz, vxy2, pr)
+    t = _blade_thrust(v, U, vz, vxy2, pr)
+    if w <= 0.0:
+        return 2.0 * v * vm - t
+    f = w * (v - _empirical_axial_inflow(math.sqrt(0.5 * abs(t)), vz))
+    if w < 1.0:
+        f += (1.0 - w) * (v - 0.5 * t / vm)  # vm > 0 here: w < 1 means V_xy > 0
+    return f
 
 
 @njit(cache=True)
-def _brent(a, b, fa, fb, U, vz, vxy2, pr):
+def _brent(a, b, fa, fb, U, vz, vxy2, w, pr):
     """Root of _residual in [a, b] (fa fb <= 0) by Brent's method (Brent 1973, ch. 4).
 
     Inverse quadratic / secant steps inside a bracket that always holds the root, with a
@@ -218,56 +254,47 @@ def _brent(a, b, fa, fb, U, vz, vxy2, pr):
             b += tol
         else:
             b -= tol
-        fb = _residual(b, U, vz, vxy2, pr)
+        fb = _residual(b, U, vz, vxy2, w, pr)
     return b, False
 
 
 @njit(cache=True)
 def _regime_bracket(U, vz, vxy2, pr):
-    """Bracket [a, b] with g(a) <= 0 <= g(b) holding exactly the physical root, and its regime.
+    """Residual blend w and bracket [a, b], F(a) <= 0 <= F(b), holding the physical root.
 
-    Returns (a, b, fa, fb, regime, ok); see the module docstring for the case analysis.
+    Returns (a, b, fa, fb, w, regime, ok); the case analysis is in the module docstring.
     """
     vabs = math.sqrt(vxy2 + vz * vz)
     lo = -(vabs + BRACKET_MARGIN)
     hi = vabs + BRACKET_MARGIN
+    w = 0.0
     if vz >= 0.0:
-        g0 = _residual(0.0, U, vz, vxy2, pr)
+        g0 = _residual(0.0, U, vz, vxy2, w, pr)
         if g0 <= 0.0:
-            a, fa, b, fb, regime = 0.0, g0, hi, _residual(hi, U, vz, vxy2, pr), NORMAL
+            a, fa, b, fb, regime = 0.0, g0, hi, _residual(hi, U, vz, vxy2, w, pr), NORMAL
         else:
             # Thrust < 0 at v = 0: windmill-brake branch, g increasing on [-V_z/2, 0].
             a = max(-0.5 * vz, lo)
-            fa = _residual(a, U, vz, vxy2, pr)
+            fa = _residual(a, U, vz, vxy2, w, pr)
             if fa > 0.0:
-                a, fa = lo, _residual(lo, U, vz, vxy2, pr)
+                a, fa = lo, _residual(lo, U, vz, vxy2, w, pr)
             b, fb, regime = 0.0, g0, CLIMB_WINDMILL
+    elif 8.0 * vxy2 >= vz * vz:
+        # Edgewise speed removes the fold: v V_m is increasing in v for every v.
+        a, fa = lo, _residual(lo, U, vz, vxy2, w, pr)
+        b, fb = hi, _residual(hi, U, vz, vxy2, w, pr)
+        regime = NORMAL
     else:
-        d = -vz
-        if 8.0 * vxy2 >= d * d:
-            # Edgewise speed removes the fold: v V_m is increasing in v for every v.
-            a, fa = lo, _residual(lo, U, vz, vxy2, pr)
-            b, fb = hi, _residual(hi, U, vz, vxy2, pr)
-            regime = NORMAL
+        # Steep descent: blend toward the empirical axial curve (VRS correction).
+        w = 1.0 - 8.0 * vxy2 / (vz * vz)
+        f0 = _residual(0.0, U, vz, vxy2, w, pr)
+        if f0 <= 0.0:
+            a, fa, b, fb = 0.0, f0, hi, _residual(hi, U, vz, vxy2, w, pr)
         else:
-            g0 = _residual(0.0, U, vz, vxy2, pr)
-            gm = _residual(0.5 * d, U, vz, vxy2, pr)
-            if g0 <= 0.0 <= gm:
-                a, fa, b, fb, regime = 0.0, g0, 0.5 * d, gm, WINDMILL_BRAKE
-            elif gm < 0.0:
-                # No windmill-brake root: vortex-ring state. v V_m increases for v >= v2.
-                v2 = 0.25 * (3.0 * d + math.sqrt(d * d - 8.0 * vxy2))
-                g2 = _residual(v2, U, vz, vxy2, pr)
-                if g2 < 0.0:
-                    a, fa, b, fb = v2, g2, hi, _residual(hi, U, vz, vxy2, pr)
-                else:
-                    a, fa, b, fb = 0.5 * d, gm, v2, g2
-                regime = VRS
-            else:
-                # Negative thrust while descending (negative pitch): root below zero.
-                a, fa, b, fb, regime = lo, _residual(lo, U, vz, vxy2, pr), 0.0, g0, NORMAL
+            a, fa, b, fb = lo, _residual(lo, U, vz, vxy2, w, pr), 0.0, f0  # negative pitch
+        regime = VRS
     ok = fa <= 0.0 <= fb
-    return a, b, fa, fb, regime, ok
+    return a, b, fa, fb, w, regime, ok
 
 
 @njit(cache=True)
@@ -282,9 +309,21 @@ def _hover_guess(U, vz, pr):
 
 
 @njit(cache=True)
+def _classify(v, U, vz, vxy2, regime, pr):
+    """Final regime code of a solved rotor."""
+    if regime == NORMAL and vz < 0.0 and v < -0.5 * vz:
+        return WINDMILL_BRAKE  # far-wake velocity V_z + 2 v < 0: momentum valid again
+    if regime == VRS:
+        vh = math.sqrt(0.5 * abs(_blade_thrust(v, U, vz, vxy2, pr)))
+        if -vz >= 2.0 * vh:
+            return WINDMILL_BRAKE
+    return regime
+
+
+@njit(cache=True)
 def _solve_inflow(U, vz, vxy2, guess, pr):
     """Induced velocity [m/s] of one rotor by a bracketed Brent solve. Returns (v, regime, ok)."""
-    a, b, fa, fb, regime, ok = _regime_bracket(U, vz, vxy2, pr)
+    a, b, fa, fb, w, regime, ok = _regime_bracket(U, vz, vxy2, pr)
     if not ok:
         return math.nan, FAILED, False
     if fa == 0.0:
@@ -299,38 +338,43 @@ def _solve_inflow(U, vz, vxy2, guess, pr):
         delta = WARM_START_WIDTH * (1.0 + abs(guess))
         lo = max(a, guess - delta)
         hi = min(b, guess + delta)
-        flo = _residual(lo, U, vz, vxy2, pr)
-        fhi = _residual(hi, U, vz, vxy2, pr)
+        flo = _residual(lo, U, vz, vxy2, w, pr)
+        fhi = _residual(hi, U, vz, vxy2, w, pr)
         while flo > 0.0:
             hi, fhi = lo, flo
             delta *= 8.0
             lo = max(a, guess - delta)
-            flo = fa if lo == a else _residual(lo, U, vz, vxy2, pr)
+            flo = fa if lo == a else _residual(lo, U, vz, vxy2, w, pr)
         while fhi < 0.0:
             lo, flo = hi, fhi
             delta *= 8.0
             hi = min(b, guess + delta)
-            fhi = fb if hi == b else _residual(hi, U, vz, vxy2, pr)
+            fhi = fb if hi == b else _residual(hi, U, vz, vxy2, w, pr)
         a, fa, b, fb = lo, flo, hi, fhi
         if fa == 0.0:
             return a, regime, True
         if fb == 0.0:
             return b, regime, True
-    v, conv = _brent(a, b, fa, fb, U, vz, vxy2, pr)
+    v, conv = _brent(a, b, fa, fb, U, vz, vxy2, w, pr)
     if not conv:
         return v, FAILED, False
-    if regime == NORMAL and vz < 0.0 and v < -0.5 * vz:
-        regime = WINDMILL_BRAKE  # far-wake velocity V_z + 2 v < 0
-    return v, regime, True
+    return v, _classify(v, U, vz, vxy2, regime, pr), True
 
 
 @njit(cache=True)
 def _inflow_sensitivity(v, U, vz, vxy2, pr):
-    """dv/dV_z at a root of g (implicit function theorem, central differences of g)."""
+    """dv/dV_z at a solved root (implicit function theorem, central differences).
+
+    The blend weight w is frozen at its value for vz; its own V_z dependence only matters for
+    the speed of the coaxial Newton iteration, not for its fixed point.
+    """
+    w = 0.0
+    if vz < 0.0 and 8.0 * vxy2 < vz * vz:
+        w = 1.0 - 8.0 * vxy2 / (vz * vz)
     h = 1e-6 * (1.0 + abs(v))
-    dg_dv = (_residual(v + h, U, vz, vxy2, pr) - _residual(v - h, U, vz, vxy2, pr)) / (2.0 * h)
+    dg_dv = (_residual(v + h, U, vz, vxy2, w, pr) - _residual(v - h, U, vz, vxy2, w, pr)) / (2.0 * h)
     hz = 1e-6 * (1.0 + abs(vz))
-    dg_dvz = (_residual(v, U, vz + hz, vxy2, pr) - _residual(v, U, vz - hz, vxy2, pr)) / (2.0 * hz)
+    dg_dvz = (_residual(v, U, vz + hz, vxy2, w, pr) - _residual(v, U, vz - hz, vxy2, w, pr)) / (2.0 * hz)
     return -dg_dvz / dg_dv
 
 
@@ -529,27 +573,36 @@ def rotor_forces_reference(omega, v_rel_b, rho, pr, upper, partner, vi_guess):
                                        + theta_t * (B**4 * U**2 / 4 + B**2 * vxy2 / 4)
                                        - U * (vz + v) * B**2 / 2)
 
-    def residual(v, U, vz, vxy2):  # Glauert: 2 v V_m - T/(rho A)
-        return 2.0 * v * np.sqrt(vxy2 + (vz + v) ** 2) - blade_thrust(v, U, vz, vxy2)
+    def empirical_axial_inflow(vh, vz):  # universal inflow curve, axial descent
+        d = -vz
+        if d >= 2 * vh:
+            return d / 2 - np.sqrt(max(d**2 / 4 - vh**2, 0.0))  # windmill-brake state
+        x = vz / vh
+        return vh * (1 + (VRS_K1 + VRS_K1_JOIN) * x + VRS_K2 * x**2 + VRS_K3 * x**3 + VRS_K4 * x**4)
 
-    def bracket(U, vz, vxy2):  # the regime rules of the module docstring
-        g = lambda v: residual(v, U, vz, vxy2)  # noqa: E731
+    def residual(v, U, vz, vxy2, w):
+        t = blade_thrust(v, U, vz, vxy2)
+        v_mass = np.sqrt(vxy2 + (vz + v) ** 2)
+        if w == 0:
+            return 2.0 * v * v_mass - t  # Glauert
+        f = w * (v - empirical_axial_inflow(np.sqrt(abs(t) / 2), vz))
+        return f + ((1 - w) * (v - t / (2 * v_mass)) if w < 1 else 0.0)
+
+    def bracket(U, vz, vxy2):  # (a, b, w) by the regime rules of the module docstring
         speed = np.sqrt(vxy2 + vz**2)
         lo, hi = -(speed + BRACKET_MARGIN), speed + BRACKET_MARGIN
         if vz >= 0:
+            g = lambda v: residual(v, U, vz, vxy2, 0.0)  # noqa: E731
             if g(0.0) <= 0:
-                return 0.0, hi  # hover and climb
+                return 0.0, hi, 0.0  # hover and climb
             a = max(-vz / 2, lo)
-            return (a if g(a) <= 0 else lo), 0.0  # fast climb, negative thrust
-        d = -vz
-        if 8 * vxy2 >= d**2:
-            return lo, hi  # descent with enough edgewise speed: one root
-        if g(0.0) <= 0 <= g(d / 2):
-            return 0.0, d / 2  # windmill-brake state
-        if g(d / 2) < 0:  # vortex-ring state: continue the normal-state root
-            v2 = (3 * d + np.sqrt(d**2 - 8 * vxy2)) / 4
-            return (v2, hi) if g(v2) < 0 else (d / 2, v2)
-        return lo, 0.0
+            return (a if g(a) <= 0 else lo), 0.0, 0.0  # fast climb, negative thrust
+        if 8 * vxy2 >= vz**2:
+            return lo, hi, 0.0  # descent with edgewise speed: one root
+        w = 1 - 8 * vxy2 / vz**2  # steep descent: blend toward the empirical curve
+        if residual(0.0, U, vz, vxy2, w) <= 0:
+            return 0.0, hi, w
+        return lo, 0.0, w
 
     T = np.zeros(n)
     Q = np.zeros(n)
@@ -561,7 +614,7 @@ def rotor_forces_reference(omega, v_rel_b, rho, pr, upper, partner, vi_guess):
             [i for i in range(n) if not upper[i] and partner[i] >= 0]
     paired = partner >= 0
     n_fail = int(np.sum(bad))
-    for _ in range(COAX_MAX_SWEEPS):
+    for _ in range(REFERENCE_MAX_SWEEPS):
         change = 0.0
         for i in order:
             if not active[i]:
@@ -571,7 +624,8 @@ def rotor_forces_reference(omega, v_rel_b, rho, pr, upper, partner, vi_guess):
             vz = -v_rel_b[i, 2] + (k * vi[j] if j >= 0 else 0.0)
             vxy2 = v_rel_b[i, 0] ** 2 + v_rel_b[i, 1] ** 2
             U = omega[i] * R
-            v = brentq(residual, *bracket(U, vz, vxy2), args=(U, vz, vxy2),
+            a, b, w = bracket(U, vz, vxy2)
+            v = brentq(residual, a, b, args=(U, vz, vxy2, w),
                        xtol=INFLOW_XTOL, rtol=INFLOW_RTOL, maxiter=BRENT_MAXITER)
             change = max(change, abs(v - vi[i]))
             vi[i] = v

@@ -91,13 +91,12 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
         if k % sc.sim.record_every == 0:
             rec.append(t=t, r_vehicles=rv, v_vehicles=vv, r_load=rl, v_load=vl, a_load=xd[15:18],
                        r_ref=rs.r, v_ref=rs.v, a_ref=rs.a, tension=pm.tensions(x, p), thrust_cmd=u,
-                       thrust=u, waypoint_index=rs.waypoint_index, alpha=alpha)
+                       thrust=u, waypoint_index=rs.waypoint_index, alpha=alpha,
+                       ref_finished=float(rs.finished))
         if k == n_steps:
             break
         x = pm.rk4_step(t, x, u, p, dt)
         if not np.all(np.isfinite(x)):
             reason, message = EndReason.DIVERGED, f"t = {t + dt:.3f} s: state is not finite"
             break
-        if getattr(rs, "finished", False) and sc.sim.stop_at_maneuver_end:
-            pass  # the maneuver-end stop is decided by the metrics; keep flying to t_final
     return rec.build(reason, message, wall_time=time.perf_counter() - wall0)

@@ -13,7 +13,6 @@ from slungload.campaign import RunOutcome, default_runner, expand, parse_campaig
 from slungload.campaign.execute import ERROR, INVALID, WORKER_DIED
 from slungload.sim import run as sim_run
 
-distributed = pytest.importorskip("distributed")
 
 CAMPAIGN = {
     "name": "tiny",
@@ -27,6 +26,10 @@ CAMPAIGN = {
 }
 N = 6
 VOLATILE = ["wall_time", "worker"]  # where and how fast a run went; everything else must match
+# The reference and the two-worker run use the default start method (forkserver); the other
+# local-pool tests fork the test process, whose compiled numba kernels the workers then inherit
+# (a forkserver worker spends seconds loading them), which keeps this file quick.
+FAST = {"mp_context": "fork"} if "fork" in multiprocessing.get_all_start_methods() else {}
 
 
 class Probe:
@@ -55,6 +58,11 @@ class Probe:
         if seed == self.diverge_on:
             return RunOutcome({}, "diverged", "made to diverge by the test")
         return default_runner(scenario)
+
+
+def fly(spec, out, **kw):
+    """run_campaign, quiet, no figures, forked workers unless told otherwise."""
+    return run_campaign(spec, out, **{"progress": False, "plots": False, **FAST, **kw})
 
 
 def calls(log: Path) -> list[int]:
@@ -97,17 +105,10 @@ def test_two_workers_give_the_same_table_as_one(spec, reference, tmp_path):
     pd.testing.assert_frame_equal(strip(out.table), strip(reference))
 
 
-def test_dask_gives_the_same_table_as_the_local_pool(spec, reference, tmp_path):
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        out = run_campaign(spec, tmp_path, client=client, progress=False, plots=False)
-    pd.testing.assert_frame_equal(strip(out.table), strip(reference))
-
-
 def test_killed_local_worker_loses_nothing(spec, reference, tmp_path):
     victim = expand(spec)[2].seed
     log = tmp_path / "calls.log"
-    out = run_campaign(spec, tmp_path / "out", runner=Probe(log, die=victim), workers=2, progress=False, plots=False)
+    out = fly(spec, tmp_path / "out", runner=Probe(log, die=victim), workers=2)
     assert Path(str(log) + f".died-{victim}").exists()  # the worker really died
     pd.testing.assert_frame_equal(strip(out.table), strip(reference))
     c = calls(log)
@@ -116,25 +117,13 @@ def test_killed_local_worker_loses_nothing(spec, reference, tmp_path):
     assert len(c) <= N + 2 and set(c) == set(reference["seed"])
 
 
-def test_killed_dask_worker_is_rescheduled(spec, reference, tmp_path):
-    victim = expand(spec)[1].seed
-    log = tmp_path / "calls.log"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        out = run_campaign(spec, tmp_path / "out", runner=Probe(log, die=victim), client=client,
-                           progress=False, plots=False)
-    assert Path(str(log) + f".died-{victim}").exists()
-    pd.testing.assert_frame_equal(strip(out.table), strip(reference))
-    assert calls(log).count(victim) == 2
-
-
 def test_a_run_that_always_kills_its_worker_is_recorded_and_the_rest_completes(spec, reference, tmp_path):
     victim = expand(spec)[4].seed
-    out = run_campaign(spec, tmp_path / "out", runner=Probe(tmp_path / "calls.log", die=victim, die_once=False),
-                       workers=2, max_retries=1, progress=False, plots=False)
+    out = fly(spec, tmp_path / "out", runner=Probe(tmp_path / "calls.log", die=victim, die_once=False),
+                       workers=2, max_retries=1)
     assert out.complete
     row = out.table.set_index("seed").loc[victim]
-    assert row["end_reason"] == WORKER_DIED and row["failed"] and "died 2 times" in row["message"]
+    assert row["end_reason"] == WORKER_DIED and row["failed"] and "died on all 2 attempts" in row["message"]
     rest = out.table[out.table["seed"] != victim]
     pd.testing.assert_frame_equal(strip(rest), strip(reference[reference["seed"] != victim]))
     assert calls(tmp_path / "calls.log").count(victim) == 2  # first try + max_retries
@@ -142,14 +131,13 @@ def test_a_run_that_always_kills_its_worker_is_recorded_and_the_rest_completes(s
 
 def test_stopped_campaign_resumes_without_recomputing(spec, reference, tmp_path):
     log = tmp_path / "calls.log"
-    first = run_campaign(spec, tmp_path / "out", runner=Probe(log), workers=2, max_runs=2, progress=False,
-                         plots=False)
+    first = fly(spec, tmp_path / "out", runner=Probe(log), workers=2, max_runs=2)
     assert not first.complete and len(first.table) == 2 and len(calls(log)) == 2
-    second = run_campaign(spec, tmp_path / "out", runner=Probe(log), workers=2, progress=False, plots=False)
+    second = fly(spec, tmp_path / "out", runner=Probe(log), workers=2)
     assert second.n_skipped == 2 and second.n_executed == N - 2
     assert sorted(calls(log)) == sorted(reference["seed"])  # every run flown exactly once in all
     pd.testing.assert_frame_equal(strip(second.table), strip(reference))
-    third = run_campaign(spec, tmp_path / "out", runner=Probe(log), workers=2, progress=False, plots=False)
+    third = fly(spec, tmp_path / "out", runner=Probe(log), workers=2)
     assert third.n_executed == 0 and len(calls(log)) == N
 
 
@@ -163,11 +151,10 @@ def test_interrupted_campaign_keeps_finished_rows_and_leaves_no_process(spec, re
             raise KeyboardInterrupt  # what Ctrl-C raises in the parent
 
     with pytest.raises(KeyboardInterrupt):
-        run_campaign(spec, tmp_path / "out", runner=Probe(log), workers=2, on_row=stop_after_two,
-                     progress=False, plots=False)
+        fly(spec, tmp_path / "out", runner=Probe(log), workers=2, on_row=stop_after_two)
     assert multiprocessing.active_children() == []  # the pool's workers were terminated
     before = len(calls(log))
-    resumed = run_campaign(spec, tmp_path / "out", runner=Probe(log), workers=2, progress=False, plots=False)
+    resumed = fly(spec, tmp_path / "out", runner=Probe(log), workers=2)
     assert resumed.n_skipped == 2  # both rows reported before the interrupt were on disk
     assert len(calls(log)) - before == N - 2
     pd.testing.assert_frame_equal(strip(resumed.table), strip(reference))
@@ -176,7 +163,7 @@ def test_interrupted_campaign_keeps_finished_rows_and_leaves_no_process(spec, re
 def test_failed_runs_are_recorded_and_do_not_stop_the_campaign(spec, reference, tmp_path):
     plan = expand(spec)
     probe = Probe(tmp_path / "calls.log", raise_on=plan[0].seed, diverge_on=plan[5].seed)
-    out = run_campaign(spec, tmp_path / "out", runner=probe, workers=2, progress=False, plots=False)
+    out = fly(spec, tmp_path / "out", runner=probe, workers=2)
     t = out.table.set_index("run_id")
     assert t.loc[plan[0].run_id, "end_reason"] == ERROR and "boom in the runner" in t.loc[plan[0].run_id, "message"]
     assert t.loc[plan[5].run_id, "end_reason"] == "diverged" and t.loc[plan[5].run_id, "failed"]
@@ -185,8 +172,8 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_campaign(spec, reference, 
     ok = [r.run_id for r in plan[1:5]]
     pd.testing.assert_frame_equal(strip(t.loc[ok].reset_index()), strip(reference.iloc[1:5]))
     # a rerun keeps the recorded failures; retry_failed flies exactly those again
-    again = run_campaign(spec, tmp_path / "out", runner=Probe(tmp_path / "calls2.log"), workers=2,
-                         retry_failed=True, progress=False, plots=False)
+    again = fly(spec, tmp_path / "out", runner=Probe(tmp_path / "calls2.log"), workers=2,
+                         retry_failed=True)
     assert again.n_executed == int(t["failed"].sum())
     pd.testing.assert_frame_equal(strip(again.table), strip(reference))
 
@@ -197,8 +184,7 @@ def test_refused_values_are_recorded_as_invalid(tmp_path):
     plan = expand(spec)
     masses = np.array([r.params["payload.mass"] for r in plan])
     assert (masses <= 0).any() and (masses > 0).any()  # seed 42 draws both; the test needs both
-    out = run_campaign(spec, tmp_path, runner=Probe(tmp_path / "calls.log"), workers=2, progress=False,
-                       plots=False)
+    out = fly(spec, tmp_path, runner=Probe(tmp_path / "calls.log"), workers=2)
     invalid = out.table["end_reason"] == INVALID
     np.testing.assert_array_equal(invalid.to_numpy(), masses <= 0)
     assert out.table.loc[invalid, "message"].str.contains("payload.mass").all()
@@ -206,8 +192,29 @@ def test_refused_values_are_recorded_as_invalid(tmp_path):
 
 
 def test_output_folder_of_another_campaign_is_refused(spec, tmp_path):
-    run_campaign(spec, tmp_path, runner=Probe(tmp_path / "calls.log"), workers=1, max_runs=1, progress=False,
-                 plots=False)
+    fly(spec, tmp_path, runner=Probe(tmp_path / "calls.log"), workers=1, max_runs=1)
     other = parse_campaign(dict(CAMPAIGN, seed=43))
     with pytest.raises(Exception, match=r"--out .*different campaign spec"):
-        run_campaign(other, tmp_path, workers=1, progress=False, plots=False)
+        fly(other, tmp_path, workers=1)
+
+
+# --------------------------------------------------------------------------- Dask (last: its threads outlive it)
+def test_dask_gives_the_same_table_as_the_local_pool(spec, reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        out = run_campaign(spec, tmp_path, client=client, progress=False, plots=False)
+    pd.testing.assert_frame_equal(strip(out.table), strip(reference))
+
+
+def test_killed_dask_worker_is_rescheduled(spec, reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    victim = expand(spec)[1].seed
+    log = tmp_path / "calls.log"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        out = run_campaign(spec, tmp_path / "out", runner=Probe(log, die=victim), client=client,
+                           progress=False, plots=False)
+    assert Path(str(log) + f".died-{victim}").exists()
+    pd.testing.assert_frame_equal(strip(out.table), strip(reference))
+    assert calls(log).count(victim) == 2

@@ -59,7 +59,7 @@ def test_hook_offset_force_and_torque_by_hand():
     assert np.allclose(M, [6.996, -4.664, -3.498], rtol=1e-12, atol=1e-12)
 
 
-@njit
+@njit(cache=True)
 def _hanging_load(t, x, u, p):
     """Load on a cable from a fixed top at the origin: x = [r (3), v (3)], p = (L, K, C, m)."""
     L, K, C, m = p
@@ -82,7 +82,7 @@ def test_slack_cable_load_falls_freely():
     assert np.allclose(x[3:], [1.0, 0.0, G0 * t], atol=1e-12)
 
 
-@njit
+@njit  # not cached: it holds _hanging_load as a first-class function
 def _swing(x, p, dt, n):
     xs = np.empty(n + 1)
     xs[0] = x[0]

@@ -108,7 +108,7 @@ def test_rotor_inflow_sees_rotation(tc1):
     assert np.all(T_spin > T_still + 0.1)  # edgewise flow adds the V_xy^2 terms of the blade element
 
 
-@njit
+@njit(cache=True)
 def _three_body(t, x, u, p):
     """Design model (3), (5), (8): point vehicles with constant thrust u (2, 3), Hooke cables."""
     m, ml, K, L = p
@@ -164,7 +164,10 @@ def test_rigid_plant_reduces_to_point_masses(tc1):
 
 def test_undriven_undamped_system_conserves_energy(tc1):
     # rotors stopped, no drag, C = 0, hooks 0.4 m off the CG so the cables also spin the
-    # bodies: kinetic + rotational + gravitational + elastic energy is constant
+    # bodies: kinetic + rotational + gravitational + elastic energy is constant. The vehicles
+    # are thrown up and the cables snap taut and slack again; each taut/slack switch is a kink
+    # RK4 integrates at first order, so the step is 0.5 ms here (error 5e-4 J; 0.19 J at 5 ms).
+    # A wrong-signed hook torque would change the energy by ~1e2 J per second.
     sc = tc1.replace(**{"drag": False, "cable.damping": 0.0, "vehicle.hook": [0.1, -0.05, -0.55]})
     P = hifi.pack_hifi(sc, rotor_model="quadratic")
     s = hifi.unpack(hifi.initial_state(sc, trim_for(sc), P))
@@ -173,14 +176,15 @@ def test_undriven_undamped_system_conserves_energy(tc1):
                   np.zeros((NV, NR)), p_load, [0.5, 0.0, 0.0])
     u = (np.zeros((NV, NR)), no_wind())
     E0 = hifi.energy(x, P)
-    dt = sc.sim.dt
-    E, T_max = [], 0.0
-    for k in range(600):  # 3 s
+    dt = 0.0005
+    dE, T_max = 0.0, 0.0
+    for k in range(6000):  # 3 s
         x, _ = hifi.step(k * dt, x, u, P, dt)
-        E.append(hifi.energy(x, P))
-        T_max = max(T_max, hifi.diagnostics(0.0, x, u, P).tension.max())
-    assert T_max > 1e3  # the cables worked
-    assert np.max(np.abs(np.array(E) - E0)) < 1e-6 * 1e4  # 10 mJ against ~1e4 J of exchanged energy
+        if k % 10 == 0:
+            dE = max(dE, abs(hifi.energy(x, P) - E0))
+            T_max = max(T_max, hifi.diagnostics(0.0, x, u, P).tension.max())
+    assert T_max > 3e3  # the cables worked
+    assert dE < 5e-3  # [J], against ~1e2 J exchanged between kinetic, rotational and elastic
 
 
 def test_slack_cables_leave_load_in_free_fall(tc1):

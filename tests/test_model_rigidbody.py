@@ -55,7 +55,7 @@ def test_quaternion_derivative_kernel_equals_matrix_form():
         assert np.allclose(rb.quat_derivative(q, w), 0.5 * rb.quat_multiply(q, np.r_[0.0, w]), atol=1e-15)
 
 
-@njit
+@njit(cache=True)
 def _kinematics_only(t, x, u, p):
     return rb.quat_derivative(x, u)
 
@@ -82,7 +82,7 @@ def test_rigid_body_kernel_equals_reference(vehicle):
         assert np.allclose(got, rb.rigid_body_rhs_reference(x, F, M, vehicle.mass, vehicle.J), rtol=1e-12, atol=1e-12)
 
 
-@njit
+@njit(cache=True)
 def _torque_free(t, x, u, p):
     mass, J, J_inv = p
     return rb.rigid_body_rhs(x, np.zeros(3), np.zeros(3), mass, J, J_inv)
@@ -133,12 +133,12 @@ def test_drag_kernels_match_hand_values():
     assert np.allclose(fl, [0.0, 0.5 * 1.2 * 0.3925 * 2 * 2, 0.0], rtol=1e-15)
 
 
-@njit
+@njit(cache=True)
 def _decay(t, x, u, p):
     return -x + u * np.cos(t)
 
 
-@njit
+@njit(cache=True)
 def _decay_flagged(t, x, u, p):
     return -x + u * np.cos(t), 1
 

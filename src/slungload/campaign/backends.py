@@ -19,7 +19,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import uuid
-from collections import Counter, deque
+from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
@@ -65,67 +65,82 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
+def _pool_pass(pending: deque, ctx, workers: int, submit_args: tuple, on_row) -> tuple[list[RunSpec], int]:
+    """Fly runs from ``pending`` on one pool until none are left or the pool breaks.
+
+    Returns the runs lost to a breakage (in flight when a worker died) and the rows delivered.
+    """
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    lost: list[RunSpec] = []
+    delivered = 0
+    broken = False
+    try:
+        inflight: dict = {}
+        while (pending or inflight) and not broken:
+            while pending and len(inflight) < workers:
+                run = pending.popleft()
+                try:
+                    inflight[pool.submit(execute_run, submit_args[0], run, *submit_args[1:])] = run
+                except BrokenProcessPool:  # broke since the last wait; this run never started
+                    pending.appendleft(run)
+                    broken = True
+                    break
+            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+            for fut in done:
+                run = inflight.pop(fut)
+                if isinstance(fut.exception(), BrokenProcessPool):
+                    lost.append(run)
+                    broken = True
+                else:
+                    on_row(fut.result())  # re-raises anything else (an interrupt, an unloadable runner)
+                    delivered += 1
+        if broken:  # every other future of a broken pool fails too, or has finished
+            wait(inflight)
+            for fut, run in inflight.items():
+                if isinstance(fut.exception(), BrokenProcessPool):
+                    lost.append(run)
+                else:
+                    on_row(fut.result())
+                    delivered += 1
+    except BaseException:
+        _terminate(pool)
+        raise
+    if broken:
+        _terminate(pool)
+    else:
+        pool.shutdown(wait=True)
+    return sorted(lost, key=lambda r: r.index), delivered
+
+
 def run_local(tasks: list[RunSpec], base: Scenario, runner: Callable, keep, spec_hash: str, *,
               workers: int, on_row: Callable[[dict], None], max_retries: int = 2,
               mp_context: str | None = None) -> None:
-    """Fly ``tasks`` on a local process pool of ``workers`` processes."""
+    """Fly ``tasks`` on a local process pool of ``workers`` processes.
+
+    When a worker dies, which of the runs in flight killed it is unknown, so each of them is
+    flown again alone, in a one-process pool: a death there is that run's own. A run whose
+    worker dies ``max_retries`` times alone is recorded as ``worker_died``; its bystanders
+    simply finish.
+    """
     ctx = multiprocessing.get_context(mp_context or default_mp_context())
+    args = (base, runner, keep, spec_hash)
     pending = deque(tasks)
-    breakages: Counter = Counter()  # run index -> pool breakages it was in flight for
     while pending:
-        lost: list[RunSpec] = []
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-        broken = False
-        delivered = 0  # rows this pool returned
-        try:
-            inflight: dict = {}
-            while (pending or inflight) and not broken:
-                while pending and len(inflight) < workers:
-                    run = pending.popleft()
-                    try:
-                        inflight[pool.submit(execute_run, base, run, runner, keep, spec_hash)] = run
-                    except BrokenProcessPool:  # broke since the last wait; this run never started
-                        pending.appendleft(run)
-                        broken = True
-                        break
-                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    run = inflight.pop(fut)
-                    if isinstance(fut.exception(), BrokenProcessPool):
-                        lost.append(run)
-                        broken = True
-                    else:
-                        on_row(fut.result())  # re-raises anything else (an interrupt, unpicklable runner)
-                        delivered += 1
-            if broken:  # every other future of a broken pool fails too, or has finished
-                wait(inflight)
-                for fut, run in inflight.items():
-                    if isinstance(fut.exception(), BrokenProcessPool):
-                        lost.append(run)
-                    else:
-                        on_row(fut.result())
-        except BaseException:
-            _terminate(pool)
-            raise
-        if broken:
-            _terminate(pool)
-        else:
-            pool.shutdown(wait=True)
+        lost, delivered = _pool_pass(pending, ctx, workers, args, on_row)
         if lost and not delivered and not _workers_can_start(ctx, runner):
             raise WorkerStartError(
                 f"worker processes ({ctx.get_start_method()}) die before running anything; their stderr "
                 "says why (a runner defined in __main__ of an interactive session or stdin cannot be "
                 "loaded by 'spawn'/'forkserver' workers: put it in a module, or pass mp_context='fork')")
-        retry = []
-        for run in sorted(lost, key=lambda r: r.index):
-            breakages[run.index] += 1
-            if breakages[run.index] > max_retries:
-                on_row(worker_died_row(run, spec_hash, keep,
-                                       f"the worker process died {breakages[run.index]} times while this run "
-                                       "was in flight"))
+        for run in lost:
+            for _ in range(max_retries):
+                alone, _ = _pool_pass(deque([run]), ctx, 1, args, on_row)
+                if not alone:
+                    break
             else:
-                retry.append(run)
-        pending.extendleft(reversed(retry))
+                on_row(worker_died_row(run, spec_hash, keep,
+                                       f"the worker process died on all {1 + max_retries} attempts "
+                                       f"({max_retries} of them alone in a fresh worker)"))
 
 
 def run_dask(tasks: list[RunSpec], base: Scenario, runner: Callable, keep, spec_hash: str, *,

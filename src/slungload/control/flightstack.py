@@ -9,11 +9,14 @@
   produces the normalised thrust ``T = (T_h / g)(a - g e_z)``, i.e. it assumes that the hover
   thrust T_h balances gravity on an "effective mass" ``m_hat = T_h T_full / g`` (T_full: thrust
   with every rotor at full speed). The force set-point u [N] is therefore converted as
-  ``a = u / m_hat + g e_z``, so that in steady state (no limit active, a_z = 0 with
-  MPC_ACC_DECOUPLE = 1, always with MPC_ACC_DECOUPLE = 0) the thrust produced is exactly u.
-  This is the paper's a_sp = u_i / m with m read as the mass the hover-thrust estimate
-  implies; with T_h = m g / T_full it is literally u_i / m. Tilt (MPC_TILTMAX_AIR), thrust
-  (MPC_THR_MIN/MAX) and vertical-priority limits still apply.
+  ``a = u / m_hat + g e_z``, and projected with the coupled form (MPC_ACC_DECOUPLE = 0
+  behaviour: body z along the full specific force), so that whenever no limit is active the
+  thrust vector asked for is exactly u / T_full, whatever T_h is. (The decoupled form would
+  scale u's horizontal part by u_z / (-m_hat g): a force set-point already fixes the
+  direction, there is nothing to decouple.) This is the paper's a_sp = u_i / m with m read as
+  the mass the hover-thrust estimate implies; with T_h = m g / T_full it is literally
+  u_i / m. Tilt (MPC_TILTMAX_AIR), thrust (MPC_THR_MIN/MAX) and vertical-priority limits
+  still apply.
 
 Then ``thrustToAttitude`` gives the attitude set-point and the collective thrust.
 
@@ -167,18 +170,14 @@ class PX4FlightStack:
         """Position/velocity or acceleration path -> attitude set-point and collective thrust."""
         prm = self.params
         dt = self._step(t, self._t_outer, self.dt_outer)
-        self._t_outer = t
-        a_meas = np.asarray(meas.a, dtype=float)
-        if self._acc_f is None or not np.all(np.isfinite(self._acc_f)):
-            self._acc_f = a_meas.copy()
-        else:
-            self._acc_f = self._acc_f + self._alpha_acc * (a_meas - self._acc_f)  # D-term input
+        decouple = prm.MPC_ACC_DECOUPLE > 0.5
         if isinstance(setpoint, ThrustSetpoint):
             force = np.asarray(setpoint.force, dtype=float)
             if force.shape != (3,) or not np.all(np.isfinite(force)):
                 raise ValueError(f"ThrustSetpoint.force = {force!r}: expected 3 finite numbers [N]")
             v_sp = _NAN3
             a_ff = force / self.effective_mass + np.array([0.0, 0.0, G0])  # specific thrust -> kinematic
+            decouple = False  # the force fixes the direction (module docstring)
         elif isinstance(setpoint, PositionSetpoint):
             p_sp = np.asarray(setpoint.p, dtype=float)
             v_ff = np.asarray(setpoint.v_ff, dtype=float)
@@ -191,10 +190,16 @@ class PX4FlightStack:
                                         prm.MPC_XY_VEL_MAX, prm.MPC_Z_VEL_MAX_UP, prm.MPC_Z_VEL_MAX_DN)
         else:
             raise TypeError(f"setpoint must be a ThrustSetpoint or a PositionSetpoint, got {type(setpoint).__name__}")
+        self._t_outer = t
+        a_meas = np.asarray(meas.a, dtype=float)
+        if self._acc_f is None:
+            self._acc_f = a_meas.copy()
+        else:
+            self._acc_f = self._acc_f + self._alpha_acc * (a_meas - self._acc_f)  # D-term input
         thr, acc_sp, self._vel_int = px4.velocity_control(
             v_sp, np.asarray(meas.v, dtype=float), self._acc_f, a_ff, self._vel_int, self._kp_vel,
             self._ki_vel, self._kd_vel, self.hover_thrust, self._tilt_max, prm.MPC_THR_MIN, prm.MPC_THR_MAX,
-            prm.MPC_THR_XY_MARG, prm.MPC_ACC_DECOUPLE > 0.5, dt)
+            prm.MPC_THR_XY_MARG, decouple, dt)
         self.velocity_setpoint = v_sp
         self.acceleration_setpoint = acc_sp
         self.thrust_setpoint = thr

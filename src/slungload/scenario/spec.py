@@ -533,6 +533,7 @@ class SimSettings:
     seed: int = 0  # root of every random stream
     record_every: int = 1  # keep every n-th plant step
     alpha_solver: str = "newton"  # 'lm' (paper: Levenberg-Marquardt from zero) or 'newton'
+    pointmass_link: bool = False  # point-mass loop: route the controller through the delayed, lossy link
     stop_at_maneuver_end: bool = False  # end the run once t_m is reached (plus stop_margin)
     stop_margin: float = 5.0  # [s]
 

@@ -2,9 +2,12 @@
 
 Fixed-step RK4 at ``sim.dt`` (200 Hz); the cooperative controller runs every
 ``sim.controller_dt`` (100 Hz) and its thrust forces are held (zero-order hold) in between.
-The controller sees the true states; with ``link.delay > 0`` each vehicle sees the other
-vehicle and the load as they were ``delay`` seconds earlier (its own state fresh), with the
-scenario's packet loss (hold the last value received).
+This is the design model's loop: the controller sees the true states. With
+``sim.pointmass_link = true`` each vehicle instead sees the other vehicle and the load as they
+were ``link.delay`` seconds earlier (its own state fresh), with the scenario's packet loss
+(hold the last value received). Off by default: with the paper's 0.04 s the CTC destabilises
+the cable's axial mode in this plant, which has no flight stack to filter the thrust (see
+docs/reproduction.md).
 """
 from __future__ import annotations
 
@@ -63,7 +66,8 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
     ctrl = controller if controller is not None else CooperativeTransportController(sc)
     ctrl.reset()
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))
-    link = _DelayedViews(sc.link.delay, sc.link.loss_probability, sc.sim.controller_dt, rng)
+    delay, loss = (sc.link.delay, sc.link.loss_probability) if sc.sim.pointmass_link else (0.0, 0.0)
+    link = _DelayedViews(delay, loss, sc.sim.controller_dt, rng)
 
     dt = sc.sim.dt
     ratio = int(round(sc.sim.controller_dt / dt))

@@ -13,7 +13,6 @@ from slungload.campaign import RunOutcome, default_runner, expand, parse_campaig
 from slungload.campaign.execute import ERROR, INVALID, WORKER_DIED
 from slungload.sim import run as sim_run
 
-
 CAMPAIGN = {
     "name": "tiny",
     "scenario": "tc1",
@@ -98,6 +97,7 @@ def test_reference_rows_are_the_plan(spec, reference):
     assert reference.loc[3, "end_reason"] == again.end_reason
     np.testing.assert_equal(reference.loc[3, "zeta_max"], again.indicators["zeta_max"])
     assert np.isfinite(reference["zeta_max"]).all()
+    assert reference["zeta_max"].nunique() == N  # every draw changes the flight: equal tables mean something
 
 
 def test_two_workers_give_the_same_table_as_one(spec, reference, tmp_path):

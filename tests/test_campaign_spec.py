@@ -1,5 +1,6 @@
 """Campaign files, their validation, and the expansion into runs and seeds (no simulation here)."""
 import copy
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -223,7 +224,14 @@ def test_spec_hash_follows_what_decides_the_runs():
 
 
 def test_parameter_streams_are_the_documented_ones():
-    spec = parse_campaign(campaign())
-    r = expand(spec)[6]  # sample 3
-    u = parameter_rng(11, 3, "gains.kz_scale").uniform(0.8, 1.2)
-    assert r.params["gains.kz_scale"] == u
+    data = campaign()
+    data["vary"]["cable.damping"] = {"normal": [215.0, 10.0]}
+    runs = expand(parse_campaign(data))
+    for r in runs:
+        k = r.sample
+        assert r.params["gains.kz_scale"] == parameter_rng(11, k, "gains.kz_scale").uniform(0.8, 1.2)
+        assert r.params["payload.mass"] == 100.0 * parameter_rng(11, k, "payload.mass").uniform(0.8, 1.2)
+        assert r.params["cable.damping"] == parameter_rng(11, k, "cable.damping").normal(215.0, 10.0)
+    # and parameter_rng is the documented SeedSequence(seed, spawn_key=(k, 1, crc32(path)))
+    ss = np.random.SeedSequence(11, spawn_key=(3, 1, zlib.crc32(b"cable.damping")))
+    assert parameter_rng(11, 3, "cable.damping").random() == np.random.Generator(np.random.PCG64(ss)).random()

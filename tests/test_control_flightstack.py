@@ -18,7 +18,7 @@ from numba import njit
 from slungload import load_scenario
 from slungload.control import px4
 from slungload.control.flightstack import (PX4FlightStack, attitude_axis_model, attitude_bandwidth,
-                                           density_ratio_at, frequency_response)
+                                           density_ratio_at, frequency_response, stability_margins)
 from slungload.control.interfaces import (PositionSetpoint, ReferenceSample, ThrustSetpoint,
                                           VehicleMeasurement)
 from slungload.control.vc import VelocityController
@@ -134,17 +134,39 @@ def roll_setpoint(stack, roll_of_t):
 def test_linear_attitude_loops_are_stable_and_fast(sc):
     stack = PX4FlightStack(sc, 0)
     for axis in range(3):
-        A, B, C, dt = attitude_axis_model(stack, axis)
+        A, B, C, D, dt = attitude_axis_model(stack, axis)
         assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
-        dc = frequency_response(A, B, C[:1], dt, [1e-4])[0, 0]
+        dc = frequency_response(A, B, C[:1], D[:1], dt, [1e-4])[0, 0]
         assert abs(dc - 1.0) < 1e-3  # integral action: no steady attitude error
     assert attitude_bandwidth(stack, 0) >= 3.0  # Remark 2: f_att >= 3 Hz
     assert attitude_bandwidth(stack, 1) >= 3.0
     assert attitude_bandwidth(stack, 2) >= 0.5  # heading is slower on purpose (weak yaw authority)
+    for axis in range(3):
+        mg = stability_margins(stack, axis)
+        assert mg["Ms"] < 2.0 and mg["phase_margin_deg"] > 30.0  # robust, not just stable
+
+
+def test_open_and_closed_models_agree(sc):
+    """The open loop L and the closed loop: angle/set-point = P_theta K_ref / (1 + L) pointwise,
+    checked through the sensitivity identity on the torque: u = K_ref r / (1 + L)."""
+    stack = PX4FlightStack(sc, 0)
+    A, B, C, D, dt = attitude_axis_model(stack, 0)
+    Ao, Bo, Co, Do, _ = attitude_axis_model(stack, 0, open_loop=True)
+    f = np.array([0.3, 1.0, 3.0, 7.0])
+    L = -frequency_response(Ao, Bo, Co[2:3], Do[2:3], dt, f)[:, 0]
+    P_theta = frequency_response(Ao, Bo, Co[0:1], Do[0:1], dt, f)[:, 0]  # torque -> angle
+    u_cl = frequency_response(A, B, C[2:3], D[2:3], dt, f)[:, 0]  # set-point -> torque, closed
+    y_cl = frequency_response(A, B, C[0:1], D[0:1], dt, f)[:, 0]
+    np.testing.assert_allclose(y_cl, P_theta * u_cl, rtol=1e-9)
+    k_ref = u_cl * (1 + L)  # must not depend on the loop: the controller's set-point path
+    ka, kp = sc.px4.MC_ROLL_P, sc.px4.MC_ROLLRATE_P
+    ki = sc.px4.MC_ROLLRATE_I
+    z = np.exp(2j * np.pi * f * dt)
+    np.testing.assert_allclose(k_ref, ka * (kp + ki * dt / (z - 1)), rtol=1e-9)
 
 
 def _linear_step(stack, axis, n):
-    A, B, C, _ = attitude_axis_model(stack, axis)
+    A, B, C, _, _ = attitude_axis_model(stack, axis)
     z = np.zeros(A.shape[0])
     y = np.empty(n)
     for k in range(n):
@@ -172,7 +194,8 @@ def test_small_roll_step_matches_the_linear_model(sc):
 def sine_gain(stack, plant, x0, f_hz, amp=math.radians(2.0), cycles=6):
     """Complex gain roll / roll set-point of a steady sine, by least squares over the last 3 cycles."""
     t_end = cycles / f_hz + 0.5
-    ts, xs = fly(stack, plant, x0, t_end, attitude_at=roll_setpoint(stack, lambda t: amp * math.sin(2 * math.pi * f_hz * t)))
+    wave = roll_setpoint(stack, lambda t: amp * math.sin(2 * math.pi * f_hz * t))
+    ts, xs = fly(stack, plant, x0, t_end, attitude_at=wave)
     roll = np.array([quat_to_euler(q)[0] for q in xs[:, 6:10]])
     keep = ts > t_end - 3.0 / f_hz
     t = ts[keep]  # roll after step k against the set-point of sample k + 1: the model's y_k vs r_k
@@ -184,11 +207,11 @@ def sine_gain(stack, plant, x0, f_hz, amp=math.radians(2.0), cycles=6):
 def test_measured_attitude_bandwidth_at_least_3_hz(sc):
     """Simulated 3 Hz roll sine: gain above -3 dB, and the linear model predicts it."""
     stack, plant, x0 = lone(sc)
-    A, B, C, dt = attitude_axis_model(stack, 0)
+    A, B, C, D, dt = attitude_axis_model(stack, 0)
     for f in (1.0, 3.0):
         stack.reset()
         g = sine_gain(stack, plant, x0, f)
-        g_lin = frequency_response(A, B, C[:1], dt, [f])[0, 0]
+        g_lin = frequency_response(A, B, C[:1], D[:1], dt, [f])[0, 0]
         assert abs(g - g_lin) < 0.03
     assert abs(g) >= 1.0 / math.sqrt(2.0)
 
@@ -345,17 +368,19 @@ def _report():  # pragma: no cover - run by hand
     print("scale [N m, N m, N m, N]", stack.allocation.scale)
     print("angular acceleration per normalised torque", stack.allocation.scale[:3] / np.diag(stack.inertia))
     for axis, name in enumerate(("roll", "pitch", "yaw")):
-        A, B, C, dt = attitude_axis_model(stack, axis)
+        A, B, C, D, dt = attitude_axis_model(stack, axis)
         y = _linear_step(stack, axis, 600)
         t = np.arange(1, 601) * dt
+        mg = stability_margins(stack, axis)
         print(f"{name}: bandwidth {attitude_bandwidth(stack, axis):.2f} Hz, overshoot {100 * (y.max() - 1):.1f} %, "
-              f"rise {t[np.argmax(y > 0.9)] - t[np.argmax(y > 0.1)]:.3f} s")
+              f"rise {t[np.argmax(y > 0.9)] - t[np.argmax(y > 0.1)]:.3f} s, Ms {mg['Ms']:.2f}, "
+              f"phase margin {mg['phase_margin_deg']:.0f} deg at {mg['crossover_hz']:.2f} Hz")
     print("simulated roll sine (6-DOF test double) vs linear model, |gain| dB:")
-    A, B, C, dt = attitude_axis_model(stack, 0)
+    A, B, C, D, dt = attitude_axis_model(stack, 0)
     for f in (0.5, 1.0, 2.0, 3.0, 4.0, 5.0):
         stack.reset()
         g = sine_gain(stack, plant, x0, f)
-        gl = frequency_response(A, B, C[:1], dt, [f])[0, 0]
+        gl = frequency_response(A, B, C[:1], D[:1], dt, [f])[0, 0]
         print(f"  {f:.1f} Hz: sim {20 * np.log10(abs(g)):6.2f} dB   linear {20 * np.log10(abs(gl)):6.2f} dB")
     stack.reset()
     meas = measure(plant, x0, 0.0)
@@ -376,5 +401,66 @@ def _report():  # pragma: no cover - run by hand
     print(f"update_outer (thrust): {(time.perf_counter() - t0) / 19999 * 1e6:.1f} us per call")
 
 
+def _report_hifi():  # pragma: no cover - run by hand; needs the project's hi-fi plant
+    """Roll sine on vehicle 0 of tc1 in the hi-fi plant (BEMT rotors, both vehicles and the load):
+    vehicle 0 on a fixed attitude set-point (trim x sine), vehicle 1 holding its slot with the VC.
+    The response is the difference of runs with and without the sine."""
+    from slungload.model import hifi
+    from slungload.model.rigidbody import quat_multiply
+
+    sc = load_scenario("tc1")
+    P, tr = hifi.pack_hifi(sc), trim_for(sc)
+    x_init = hifi.initial_state(sc, tr, P)
+    ns, wind = 21, np.zeros((3, 3))
+    stacks = [PX4FlightStack(sc, i) for i in range(2)]
+    vc = VelocityController(sc)
+    r_ref = sc.initial.r_vehicles.mean(axis=0) - vc.d_bar.mean(axis=0)
+    q_trim = euler_to_quat(*tr.euler[0])
+    A, B, C, D, dt = attitude_axis_model(stacks[0], 0)
+
+    def run(f, amp, t_end):
+        x = x_init.copy()
+        for s in stacks:
+            s.reset()
+        out = []
+        for k in range(int(round(t_end / DT))):
+            t = k * DT
+            xd = hifi.rhs(t, x, (np.array([x[i * ns + 13:i * ns + 21] for i in range(2)]), wind), P)
+            cmds = []
+            for i, s in enumerate(stacks):
+                o = i * ns
+                m = VehicleMeasurement(t=t, p=x[o:o + 3].copy(), v=x[o + 3:o + 6].copy(), q=x[o + 6:o + 10].copy(),
+                                       omega_b=x[o + 10:o + 13].copy(), a=xd[o + 3:o + 6].copy())
+                if i == 0:
+                    roll = amp * math.sin(2 * math.pi * f * t)
+                    s.set_attitude_setpoint(quat_multiply(q_trim, euler_to_quat(roll, 0, 0)),
+                                            stacks[0].hover_thrust / math.cos(tr.euler[0, 0]))
+                elif k % 2 == 0:
+                    ref = ReferenceSample(r=r_ref, v=np.zeros(3), a=np.zeros(3))
+                    s.update_outer(t, m, vc.update(t, [], ref)[i])
+                cmds.append(s.update_inner(t, m).omega)
+            x, _ = hifi.step(t, x, (np.array(cmds), wind), P, DT)
+            out.append(((k + 1) * DT, quat_to_euler(x[6:10])[0]))
+        return np.array(out)
+
+    print("hi-fi plant (BEMT), roll sine on vehicle 0 vs linear model:")
+    amp = math.radians(2.0)
+    for f in (1.0, 2.0, 3.0, 4.0, 5.0):
+        t_end = 6.0 / f + 0.5
+        o1, o0 = run(f, amp, t_end), run(f, 0.0, t_end)
+        t, y = o1[:, 0], o1[:, 1] - o0[:, 1]
+        keep = t > t[-1] - 3.0 / f
+        basis = np.stack([np.sin(2 * np.pi * f * t[keep]), np.cos(2 * np.pi * f * t[keep]), np.ones(keep.sum())], 1)
+        c, *_ = np.linalg.lstsq(basis, y[keep], rcond=None)
+        g = complex(c[0], c[1]) / amp
+        gl = frequency_response(A, B, C[:1], D[:1], dt, [f])[0, 0]
+        print(f"  {f:.1f} Hz: hi-fi {20 * np.log10(abs(g)):6.2f} dB {math.degrees(np.angle(g)):5.0f} deg   "
+              f"linear {20 * np.log10(abs(gl)):6.2f} dB {math.degrees(np.angle(gl)):5.0f} deg")
+
+
 if __name__ == "__main__":  # pragma: no cover
+    import sys
+
     _report()
+    if "--hifi" in sys.argv:
+        _report_hifi()

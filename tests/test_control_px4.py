@@ -292,7 +292,8 @@ def test_rate_pid_terms_and_integrator_rules():
                        np.array([0.008, 0.008, 0.05]), np.array([0.1, 0.0, 0.0]))
     lim = np.full(3, 0.3)
     no = np.zeros(3, dtype=bool)
-    rate, sp, acc, I = np.array([0.1, 0, 0]), np.array([0.3, -0.2, 0.1]), np.array([1.0, 2.0, 3.0]), np.array([0.01, 0, 0])
+    rate, sp = np.array([0.1, 0, 0]), np.array([0.3, -0.2, 0.1])
+    acc, I = np.array([1.0, 2.0, 3.0]), np.array([0.01, 0, 0])
     tq, I1 = px4.rate_control(rate, sp, acc, I, kp, ki, kd, kff, lim, no, no, 0.005)
     np.testing.assert_allclose(tq, kp * (sp - rate) + I - kd * acc + kff * sp)
     e = sp - rate
@@ -314,8 +315,9 @@ def test_rate_pid_terms_and_integrator_rules():
 def test_biquad_is_butterworth_at_its_cutoff():
     fs, fc = 200.0, 30.0
     c = px4.biquad_lowpass_coefficients(fs, fc)
-    H = lambda f: (c[0] + c[1] * np.exp(-1j * 2 * np.pi * f / fs) + c[2] * np.exp(-2j * 2 * np.pi * f / fs)) / (  # noqa: E731
-        1 + c[3] * np.exp(-1j * 2 * np.pi * f / fs) + c[4] * np.exp(-2j * 2 * np.pi * f / fs))
+    def H(f):
+        zi = np.exp(-2j * np.pi * f / fs)
+        return (c[0] + c[1] * zi + c[2] * zi**2) / (1 + c[3] * zi + c[4] * zi**2)
     assert abs(H(0.0)) == pytest.approx(1.0, rel=1e-12)
     assert abs(H(fc)) == pytest.approx(1 / math.sqrt(2), rel=1e-9)  # pre-warped: exact at fc
     # the time-domain filter agrees with H: steady sinusoid gain at 10 Hz

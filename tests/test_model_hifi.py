@@ -246,3 +246,24 @@ def test_parameter_array_round_trip(tc1):
     assert np.array_equal(d["r_rotor_b"], tc1.rotor_layout.positions_b(tc1.vehicle.cg))
     assert list(d["partner"]) == [4, 5, 6, 7, 0, 1, 2, 3]
     assert d["r_cp_b"] == pytest.approx([0.0, 0.0, -0.025])
+
+
+def test_warm_start_memory_keeps_runs_repeatable(tc1):
+    # the BEMT inflow warm start lives in params: fresh (or reset) params repeat a run bit for
+    # bit; reused params differ only at the inflow solver's tolerance
+    def fly(P):
+        x = perturbed_state(tc1, P, 4)
+        u = (np.full((NV, NR), 240.0), np.full((NV + 1, 3), 1.0))
+        for k in range(100):
+            x, n_fail = hifi.step(k * 0.005, x, u, P, 0.005)
+            assert n_fail == 0
+        return x
+
+    P = hifi.pack_hifi(tc1, rotor_model="bemt")
+    a = fly(P)
+    b = fly(P)  # memory left over from the first run
+    hifi.reset_warm_start(P)
+    c = fly(P)
+    assert np.array_equal(a, fly(hifi.pack_hifi(tc1, rotor_model="bemt")))
+    assert np.array_equal(a, c)
+    assert np.allclose(a, b, rtol=0, atol=1e-8)

@@ -4,11 +4,12 @@ Both call ``on_row(row)`` in the parent as each run finishes, in completion orde
 
 Local pool: at most ``workers`` runs are in flight, so when a worker process dies
 (``BrokenProcessPool``: killed, out of memory, a crash in compiled code) only those runs are
-lost; they are resubmitted to a fresh pool. A pool that breaks before returning anything is
-followed by a probe task: if a fresh worker cannot even run that, the campaign stops with
-:class:`WorkerStartError` rather than recording every run as a worker death. A run that was in flight at ``max_retries + 1``
-pool breakages is recorded as ``worker_died`` instead of being tried forever. Rows already
-received are never lost or recomputed.
+lost; rows already received are never lost or recomputed. Each lost run is flown again alone
+in a fresh one-process pool, so a death is pinned on the run that caused it, not on its
+bystanders; after ``max_retries`` deaths alone it is recorded as ``worker_died``. A pool that
+breaks before returning anything is followed by a probe task: if a fresh worker cannot even
+run that, the campaign stops with :class:`WorkerStartError` rather than recording every run as
+a worker death.
 
 Dask: each run is one task, ``retries=max_retries``; the scheduler reschedules the tasks of a
 worker that dies (``distributed.scheduler.allowed-failures``) and reports ``KilledWorker`` when

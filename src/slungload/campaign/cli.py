@@ -51,7 +51,11 @@ def add_campaign_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    """Execute a parsed ``campaign`` command; returns the exit status (0 done, 2 refused, 3 workers cannot start, 130 interrupted)."""
+    """Execute a parsed ``campaign`` command.
+
+    Returns the exit status: 0 done (failed runs are data), 2 refused, 3 workers cannot start,
+    130 interrupted.
+    """
     from slungload.campaign.backends import WorkerStartError
     from slungload.campaign.engine import default_out_dir, run_campaign
     from slungload.campaign.plan import expand

@@ -107,7 +107,11 @@ def _row(run: RunSpec, spec_hash: str, indicators: dict, keep, reason: str, mess
 
 def execute_run(base: Scenario, run: RunSpec, runner: Callable, keep: tuple[str, ...] | None,
                 spec_hash: str) -> dict:
-    """Fly one run and return its table row. Never raises for a problem of the run itself."""
+    """Fly one run and return its table row.
+
+    Never raises for a problem of the run itself (recorded as ``error`` or ``invalid``); an
+    ImportError propagates, since it would fail every run the same way.
+    """
     t0 = time.perf_counter()
     try:
         scenario = run_scenario(base, run)
@@ -117,6 +121,8 @@ def execute_run(base: Scenario, run: RunSpec, runner: Callable, keep: tuple[str,
         out = runner(scenario)
         if not isinstance(out, RunOutcome):
             out = outcome_from_result(out)
+    except ImportError:
+        raise  # a missing module is the installation's fault, not this run's: stop the campaign
     except Exception as exc:
         where = traceback.extract_tb(exc.__traceback__)[-1]
         msg = f"{type(exc).__name__}: {exc} (at {os.path.basename(where.filename)}:{where.lineno})"

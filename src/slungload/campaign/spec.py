@@ -212,7 +212,8 @@ def _variation(path: str, entry: Any, base_dict: dict) -> Variation:
             raise CampaignError(fkey, raw, "sigma must be non-negative")
         args = (a, b)
     if kind in ("uniform", "normal", "loguniform", "linspace") and not numeric_base:
-        raise CampaignError(fkey, raw, f"numeric law for a non-numeric field (base value {base!r}); use values or choice")
+        raise CampaignError(fkey, raw,
+                            f"numeric law for a non-numeric field (base value {base!r}); use values or choice")
     return Variation(path=path, kind=kind, args=args, base=base)
 
 
@@ -375,7 +376,8 @@ def parse_campaign(data: dict, *, base_dir: str | Path | None = None, source: st
         modes = modes or ["grid"]
     else:
         modes = [raw_mode] if isinstance(raw_mode, str) else raw_mode
-        if not isinstance(modes, list) or not modes or any(m not in MODES for m in modes) or len(set(modes)) < len(modes):
+        if (not isinstance(modes, list) or not modes or any(m not in MODES for m in modes)
+                or len(set(modes)) < len(modes)):
             raise CampaignError("mode", raw_mode, "expected 'grid', 'monte_carlo' or ['grid', 'monte_carlo']")
     if has_grid and "grid" not in modes:
         v = next(v for v in variations if v.is_grid)

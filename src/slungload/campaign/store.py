@@ -8,8 +8,9 @@ Layout of ``out/``::
 
 Rows are keyed by ``run_id`` and the campaign's ``spec_hash``: a folder holding results of a
 different spec is refused, so a rerun never mixes two campaigns. Parts are written to a
-temporary name and renamed, so a killed process leaves whole files only; at most the last
-``flush_seconds`` of finished rows are lost if the parent itself is killed.
+temporary name and renamed, so a killed process leaves whole files only. A row waits in memory
+only if a part was written less than ``flush_seconds`` before it; those few rows are what a
+parent killed outright (SIGKILL) can lose.
 """
 from __future__ import annotations
 

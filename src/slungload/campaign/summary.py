@@ -29,6 +29,16 @@ def indicator_columns(table: pd.DataFrame, spec: CampaignSpec) -> list[str]:
     return [c for c in table.columns if c not in fixed and pd.api.types.is_numeric_dtype(table[c])]
 
 
+def _label(indicator: str) -> str:
+    """'zeta_max [deg]' when the metrics module knows the unit."""
+    try:
+        from slungload.metrics.indicators import INDICATOR_UNITS
+    except ImportError:
+        return indicator
+    unit = INDICATOR_UNITS.get(indicator)
+    return f"{indicator} [{unit}]" if unit else indicator
+
+
 def _ok(table: pd.DataFrame) -> pd.DataFrame:
     return table[~table["failed"].astype(bool)] if len(table) else table
 
@@ -95,7 +105,7 @@ def plot_distributions(table: pd.DataFrame, spec: CampaignSpec, folder: Path) ->
         for p, x in zip(pos, data):
             ax.plot(p + rng.uniform(-0.15, 0.15, x.size), x, ".", alpha=0.5, ms=4)
         ax.set_xticks(pos, [f"{c}\n(n={x.size})" for c, x in zip(spec.controllers, data)])
-        ax.set_ylabel(ind)
+        ax.set_ylabel(_label(ind))
         ax.set_title(f"{spec.name}: {ind}", fontsize=10)
         ax.grid(alpha=0.3)
         path = folder / f"dist-{_slug(ind)}.png"
@@ -129,7 +139,7 @@ def plot_versus_parameters(table: pd.DataFrame, spec: CampaignSpec, folder: Path
                 ax.set_xticks(range(len(cats)), cats)
             ax.set_xlabel(p)
             ax.grid(alpha=0.3)
-        axes[0].set_ylabel(ind)
+        axes[0].set_ylabel(_label(ind))
         axes[0].legend(fontsize=8)
         fig.suptitle(f"{spec.name}: {ind} against the varied values", fontsize=10)
         path = folder / f"vs-{_slug(ind)}.png"
@@ -163,8 +173,8 @@ def write_summary(table: pd.DataFrame, spec: CampaignSpec, out: Path, *, n_runs:
     lines += [f"- base scenario: `{spec.scenario}` (model {spec.base.model}), source `{spec.source}`",
               f"- controllers: {', '.join(spec.controllers)}; mode: {' + '.join(spec.modes)}; "
               f"samples: {spec.samples}; grid points: {spec.n_grid_points}; campaign seed: {spec.seed}",
-              f"- varied: " + (", ".join(f"`{v.path}` {v.kind} {_args(v)}" for v in spec.variations) or "nothing"),
-              f"- overrides: " + (", ".join(f"`{k}` = {v!r}" for k, v in spec.overrides.items()) or "none"),
+              "- varied: " + (", ".join(f"`{v.path}` {v.kind} {_args(v)}" for v in spec.variations) or "nothing"),
+              "- overrides: " + (", ".join(f"`{k}` = {v!r}" for k, v in spec.overrides.items()) or "none"),
               f"- runs stored: {len(table)} of {n_runs}; spec hash `{spec.spec_hash[:12]}`", ""]
     if len(table):
         lines += ["## Runs per controller", "", "| controller | runs | failed | by reason | mean wall time [s] |",
@@ -177,13 +187,14 @@ def write_summary(table: pd.DataFrame, spec: CampaignSpec, out: Path, *, n_runs:
         lines += ["", "## Indicators (runs that did not fail)", "",
                   "| indicator | controller | n | mean | std | p5 | p50 | p95 |", "|---|---|---|---|---|---|---|---|"]
         for _, r in stats.sort_values(["indicator", "controller"], kind="stable").iterrows():
-            lines.append(f"| {r.indicator} | {r.controller} | {r.n} | {_fmt(r['mean'])} | {_fmt(r['std'])} | "
+            lines.append(f"| {_label(r.indicator)} | {r.controller} | {r.n} | {_fmt(r['mean'])} | {_fmt(r['std'])} | "
                          f"{_fmt(r.p5)} | {_fmt(r.p50)} | {_fmt(r.p95)} |")
         if len(paired):
             lines += ["", f"## Paired differences (same sample, minus {spec.controllers[0]})", "",
                       "| indicator | controller | n pairs | mean difference | std error |", "|---|---|---|---|---|"]
             for _, r in paired.iterrows():
-                lines.append(f"| {r.indicator} | {r.controller} | {r.n} | {_fmt(r.mean_diff)} | {_fmt(r.stderr)} |")
+                lines.append(f"| {_label(r.indicator)} | {r.controller} | {r.n} | {_fmt(r.mean_diff)} | "
+                             f"{_fmt(r.stderr)} |")
         bad = table[table["failed"].astype(bool)]
         if len(bad):
             lines += ["", f"## Failed runs ({len(bad)}; first 20)", "", "| run | reason | message |", "|---|---|---|"]

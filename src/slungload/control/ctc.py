@@ -203,13 +203,17 @@ def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
             for k in range(3):
                 trial[k] = alpha[k] + t * step[k]
             pt = alpha_potential_kernel(trial, rho, sigma, c)
-            if pt <= phi + 1e-4 * t * slope:
+            rt = alpha_residual_kernel(trial, rho, sigma, c)
+            nt = np.sqrt(np.sum(rt * rt))
+            # Armijo on Φ; near the root Φ's decrease falls below its rounding (Φ ~ 1e4 J), so a
+            # step that reduces |r| is accepted too
+            if pt <= phi + 1e-4 * t * slope or nt <= (1.0 - 1e-4 * t) * nr:
                 break
             t *= 0.5
         alpha[:] = trial
         phi = pt
-        r = alpha_residual_kernel(alpha, rho, sigma, c)
-        nr = np.sqrt(np.sum(r * r))
+        r = rt
+        nr = nt
         it += 1
     if nr <= tol and it > 0:
         # one polishing step: quadratic convergence takes α to rounding, so the answer does not

@@ -45,12 +45,11 @@ import numpy as np
 from scipy.linalg import expm
 
 from slungload.control import px4
-from slungload.control.allocation import THRUST, YAW, Allocation
+from slungload.control.allocation import YAW, Allocation
 from slungload.control.interfaces import (PositionSetpoint, RotorCommand, ThrustSetpoint,
                                           VehicleMeasurement)
 from slungload.scenario.spec import G0, Scenario, ScenarioError
 
-_NAN3 = np.full(3, np.nan)
 _SAT_EPS = 1e-6  # normalised torque below which an axis counts as fully allocated
 
 
@@ -175,7 +174,7 @@ class PX4FlightStack:
             force = np.asarray(setpoint.force, dtype=float)
             if force.shape != (3,) or not np.all(np.isfinite(force)):
                 raise ValueError(f"ThrustSetpoint.force = {force!r}: expected 3 finite numbers [N]")
-            v_sp = _NAN3
+            v_sp = np.full(3, np.nan)  # no position or velocity: PX4's acceleration-only path
             a_ff = force / self.effective_mass + np.array([0.0, 0.0, G0])  # specific thrust -> kinematic
             decouple = False  # the force fixes the direction (module docstring)
         elif isinstance(setpoint, PositionSetpoint):
@@ -255,7 +254,7 @@ class PX4FlightStack:
 
 
 # --------------------------------------------------------------------------- linear analysis
-def attitude_axis_model(stack: PX4FlightStack, axis: int):
+def attitude_axis_model(stack: PX4FlightStack, axis: int, open_loop: bool = False):
     """Discrete linear model of one attitude axis closed by the stack's attitude + rate loops.
 
     Small angles about hover, one body axis (0 roll, 1 pitch, 2 yaw), principal inertia
@@ -266,10 +265,15 @@ def attitude_axis_model(stack: PX4FlightStack, axis: int):
     attitude P (small-angle error = angle error; for yaw MC_YAW_P, the weight cancels),
     rate PID + feed-forward, yaw-torque low-pass. Integrator clamps inactive.
 
+    ``open_loop``: the loop broken at the plant input (the torque command), for margins: the
+    input is then the torque fed to the plant and ``C[2]`` the controller's torque command, so
+    the loop gain is ``L = -C[2] (zI - A)^-1 B`` (angle set-point zero).
+
     Returns
     -------
     A : ndarray, shape (n, n); B : ndarray, shape (n, 1)  input: angle set-point [rad]
-    C : ndarray, shape (3, n)  outputs: angle [rad], rate [rad/s], torque command (normalised)
+    C : ndarray, shape (3, n); D : ndarray, shape (3, 1)  outputs at sample k (before the step):
+        angle [rad], rate [rad/s], torque command (normalised; it feeds the set-point through)
     dt : float  [s]
     """
     prm = stack.params
@@ -301,9 +305,14 @@ def attitude_axis_model(stack: PX4FlightStack, axis: int):
     tq = kp * err - kd * a_f + kff * w_sp; tq[ii] += 1.0; tq_r = kp * err_r + kff * w_sp_r
     # yaw low-pass y_k = y_{k-1} + al (x_k - y_{k-1}); the output used at step k is y_k
     out = al * tq; out[ty] += 1.0 - al; out_r = al * tq_r
+    if open_loop:  # the set-point is zero, the plant is driven from outside
+        err_r = out_r = 0.0
     A = np.zeros((n, n)); B = np.zeros((n, 1))
     A[0:3, 0:3] = Ad
-    A[0:3, :] += np.outer(Bd, out); B[0:3, 0] = Bd * out_r
+    if open_loop:
+        B[0:3, 0] = Bd
+    else:
+        A[0:3, :] += np.outer(Bd, out); B[0:3, 0] = Bd * out_r
     A[g0] = wn_g; A[g1, g0] = 1.0
     A[wp, iw] = 1.0
     A[d0] = wn_d; A[d1, d0] = 1.0
@@ -311,22 +320,24 @@ def attitude_axis_model(stack: PX4FlightStack, axis: int):
     A[ty] = out; B[ty, 0] = out_r
     C = np.zeros((3, n)); C[0, ith] = 1.0; C[1, iw] = 1.0
     C[2] = out
-    return A, B, C, T
+    D = np.zeros((3, 1)); D[2, 0] = out_r
+    return A, B, C, D, T
 
 
-def frequency_response(A, B, C, dt, freqs_hz) -> np.ndarray:
-    """H(e^{j 2 pi f dt}) of a discrete state-space model, shape (len(freqs), n_outputs)."""
+def frequency_response(A, B, C, D, dt, freqs_hz) -> np.ndarray:
+    """H(e^{j 2 pi f dt}) = C (zI - A)^-1 B + D of a discrete model, shape (len(freqs), n_outputs)."""
     n = A.shape[0]
     I = np.eye(n)
-    out = [C @ np.linalg.solve(np.exp(2j * np.pi * f * dt) * I - A, B[:, 0]) for f in np.atleast_1d(freqs_hz)]
+    out = [C @ np.linalg.solve(np.exp(2j * np.pi * f * dt) * I - A, B[:, 0]) + D[:, 0]
+           for f in np.atleast_1d(freqs_hz)]
     return np.array(out)
 
 
 def attitude_bandwidth(stack: PX4FlightStack, axis: int) -> float:
     """-3 dB frequency of angle / angle set-point on :func:`attitude_axis_model` [Hz]."""
-    A, B, C, dt = attitude_axis_model(stack, axis)
+    A, B, C, D, dt = attitude_axis_model(stack, axis)
     f = np.logspace(-2, math.log10(0.499 / dt), 4000)
-    mag = np.abs(frequency_response(A, B, C[:1], dt, f)[:, 0])
+    mag = np.abs(frequency_response(A, B, C[:1], D[:1], dt, f)[:, 0])
     below = np.nonzero(mag < 1.0 / math.sqrt(2.0))[0]
     if below.size == 0:
         return math.inf
@@ -337,3 +348,21 @@ def attitude_bandwidth(stack: PX4FlightStack, axis: int) -> float:
     m0, m1 = 20 * np.log10(mag[k - 1]), 20 * np.log10(mag[k])
     x = (-3.0103 - m0) / (m1 - m0)
     return float(10 ** (np.log10(f[k - 1]) + x * (np.log10(f[k]) - np.log10(f[k - 1]))))
+
+
+def stability_margins(stack: PX4FlightStack, axis: int) -> dict:
+    """Loop at the plant input of :func:`attitude_axis_model`: peak sensitivity and phase margin.
+
+    Returns ``{"Ms": max |1 / (1 + L)|, "phase_margin_deg": at the last unit-gain crossing,
+    "crossover_hz": that crossing}``.
+    """
+    A, B, C, D, dt = attitude_axis_model(stack, axis, open_loop=True)
+    f = np.logspace(-2, math.log10(0.499 / dt), 6000)
+    L = -frequency_response(A, B, C[2:3], D[2:3], dt, f)[:, 0]
+    ms = float(np.max(1.0 / np.abs(1.0 + L)))
+    cross = np.nonzero(np.diff(np.sign(np.abs(L) - 1.0)))[0]
+    if cross.size == 0:
+        return {"Ms": ms, "phase_margin_deg": math.nan, "crossover_hz": math.nan}
+    k = cross[-1]
+    pm = (180.0 + math.degrees(np.angle(L[k])) + 180.0) % 360.0 - 180.0
+    return {"Ms": ms, "phase_margin_deg": pm, "crossover_hz": float(f[k])}

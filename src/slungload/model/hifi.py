@@ -1,7 +1,10 @@
 """High-fidelity coupled plant: nv rigid-body multirotors, their rotors and motors, cables, load.
 
-One pure right-hand side ``x_dot = rhs(t, x, u, params)`` (compiled), built from the per-body
+One right-hand side ``x_dot = rhs(t, x, u, params)`` (compiled), built from the per-body
 pieces of :mod:`rigidbody`, :mod:`cable`, :mod:`rotor`, :mod:`propulsion`, :mod:`atmosphere`.
+It is a pure function of its arguments except for the rotor inflow solver's warm start, kept
+in ``params`` (see the notes above ``P_SEG``), which moves the result only within the solver
+tolerance.
 
 State layout (``x``, shape ``(nv * (13 + nr) + 6,)``, nr = 8 rotors per vehicle)
 -------------------------------------------------------------------------------
@@ -64,10 +67,10 @@ from slungload.model.rigidbody import (
     qdot_tuple,
     quat_derivative_reference,
     quat_to_rotmat,
-    sphere_drag,
     wdot_tuple,
 )
-from slungload.model.rotor import pack_rotor, rotor_forces, rotor_forces_into
+from slungload.model.propulsion import motor_derivative, shaft_power
+from slungload.model.rotor import NORMAL, pack_rotor, rotor_forces, rotor_forces_into
 from slungload.scenario.spec import G0, Scenario, ScenarioError
 
 # --------------------------------------------------------------------------- state layout
@@ -85,6 +88,7 @@ def load_offset(nv: int, nr: int = 8) -> int:
 
 
 def state_size(nv: int, nr: int = 8) -> int:
+    """Length of the state vector."""
     return nv * (13 + nr) + 6
 
 
@@ -121,7 +125,7 @@ P_SEG = 44  # start of the per-rotor segments, in this order:
 #
 # The "vi memory" segment is the one mutable part: the inflow solver's warm start. Every BEMT
 # evaluation starts from the induced velocities it holds and writes its solution back, so the
-# next RK stage starts a few microns from its root (73 -> 6 us per evaluation at trim). The
+# next RK stage starts next to its root (at trim: 73 -> 6 us per evaluation). The
 # result depends on the memory only through the solver tolerance (rotor.INFLOW_XTOL =
 # 1e-11 m/s); bit-for-bit repeatability needs the same call sequence, so pack fresh params
 # (or call reset_warm_start) at the start of every run.
@@ -206,7 +210,7 @@ def _core(t, x, u, p, diag):
             for j in range(nr):
                 om2 = Om[j] * Om[j]
                 row[j], row[nr + j] = gam * kT[j] * om2, gam * p[P_KQ] * om2
-                row[2 * nr + j], row[3 * nr + j] = 0.0, 1.0  # no inflow; regime "normal"
+                row[2 * nr + j], row[3 * nr + j] = 0.0, NORMAL  # no inflow solved
         # rotor force along -z_b and moments about the CG, body axes
         F0 = F1 = F2 = 0.0
         M0 = M1 = M2 = 0.0
@@ -245,8 +249,8 @@ def _core(t, x, u, p, diag):
         xd[o + 6], xd[o + 7], xd[o + 8], xd[o + 9] = qdot_tuple(q[0], q[1], q[2], q[3], w0, w1, w2)
         xd[o + 10], xd[o + 11], xd[o + 12] = wdot_tuple(w0, w1, w2, M0, M1, M2, J, J_inv)
         for j in range(nr):
-            xd[o + 13 + j] = (omega_cmd[i, j] - Om[j]) / tau  # ESC + motor first-order lag
-    if drag_on:  # load sphere drag (6)
+            xd[o + 13 + j] = motor_derivative(Om[j], omega_cmd[i, j], tau)  # ESC + motor lag
+    if drag_on:  # load sphere drag (6): the same law as (4) with C_dl A_l on every axis
         rho_l = density_at(pl[2], p[P_FIELD_ELEV], use_isa, p[P_RHO_CONST])
         e0, e1, e2 = frame_drag_tuple(vl[0] - wind[nv, 0], vl[1] - wind[nv, 1], vl[2] - wind[nv, 2], rho_l,
                                       p[P_CDA_L], p[P_CDA_L], p[P_CDA_L])
@@ -367,7 +371,7 @@ def diagnostics(t: float, x, u, params: np.ndarray) -> HifiDiagnostics:
     omega = unpack(x, nv, nr).rotor_speed
     T, Q = d[:, :nr].copy(), d[:, nr:2 * nr].copy()
     return HifiDiagnostics(x_dot=xd, thrust_ned=d[:, 4 * nr:4 * nr + 3].copy(), tension=d[:, 4 * nr + 3].copy(),
-                           rotor_thrust=T, rotor_torque=Q, shaft_power=Q * omega,
+                           rotor_thrust=T, rotor_torque=Q, shaft_power=shaft_power(Q, omega),
                            induced_velocity=d[:, 2 * nr:3 * nr].copy(),
                            regime=d[:, 3 * nr:4 * nr].astype(np.int64), n_fail=int(n_fail))
 

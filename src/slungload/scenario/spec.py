@@ -447,8 +447,13 @@ class LinkParams:
 
     delay: float = 0.04  # t_d [s]
     loss_probability: float = 0.0  # per packet [-]
+    # where t_d acts: 'exchange' = on what the agents send each other (the other vehicle's and the
+    # load's states; own state fresh); 'uniform' = on every input of the cooperative layer, own
+    # state included (the paper's "local processing and communication"); see docs/reproduction.md
+    mode: str = "exchange"
 
     def __post_init__(self):
+        _choice(self, "mode", {"exchange", "uniform"})
         _num(self, "delay", nonneg=True, hi=10.0)
         _num(self, "loss_probability", nonneg=True, hi=1.0)
         if self.loss_probability >= 1.0:

@@ -16,38 +16,13 @@ import time
 import numpy as np
 
 from slungload.control.ctc import AlphaSolveError, CooperativeTransportController
-from slungload.control.interfaces import FormationView
 from slungload.control.reference import make_reference
 from slungload.model import pointmass as pm
 from slungload.model.geometry import initial_load_position, trim_for
 from slungload.scenario.spec import Scenario
+from slungload.scenario.spec import LinkParams
 from slungload.sim.result import EndReason, Result, ResultBuilder
-
-
-class _DelayedViews:
-    """Each vehicle's view: own state now, everything else ``delay`` late through a lossy link."""
-
-    def __init__(self, delay: float, loss: float, ctrl_dt: float, rng: np.random.Generator):
-        self.lag = int(round(delay / ctrl_dt))
-        self.loss = loss
-        self.rng = rng
-        self.history: list[tuple] = []
-        self.held: list[tuple | None] = [None, None]
-
-    def views(self, t, rv, vv, rl, vl) -> list[FormationView]:
-        self.history.append((rv.copy(), vv.copy(), rl.copy(), vl.copy()))
-        if len(self.history) > self.lag + 1:
-            self.history.pop(0)
-        old = self.history[0]  # the packet sent `lag` control steps ago (or the oldest one)
-        out = []
-        for i in range(2):
-            if self.held[i] is None or self.loss == 0.0 or self.rng.random() >= self.loss:
-                self.held[i] = old
-            orv, ovv, orl, ovl = self.held[i]
-            r_v, v_v = orv.copy(), ovv.copy()
-            r_v[i], v_v[i] = rv[i], vv[i]
-            out.append(FormationView(t, r_v, v_v, orl, ovl))
-        return out
+from slungload.sim.views import make_exchange
 
 
 def run_pointmass(sc: Scenario, controller=None) -> Result:
@@ -66,8 +41,8 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
     ctrl = controller if controller is not None else CooperativeTransportController(sc)
     ctrl.reset()
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))
-    delay, loss = (sc.link.delay, sc.link.loss_probability) if sc.sim.pointmass_link else (0.0, 0.0)
-    link = _DelayedViews(delay, loss, sc.sim.controller_dt, rng)
+    link = make_exchange(2, sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0))
+    link.reset(rng)
 
     dt = sc.sim.dt
     ratio = int(round(sc.sim.controller_dt / dt))

@@ -1,0 +1,517 @@
+"""``slungload reproduce``: fly the paper's runs and write its tables and figures, one command.
+
+Runs (Section 3.3): Test Case 1 with the VC, the CTC and the CTC at 0.8 K_z and 1.2 K_z;
+Test Case 2 with the VC and the CTC; each for every requested reference kind (step, quintic,
+px4), the same reference generator and seed for both controllers. Default plant: hi-fi,
+with the scenario files' noise, delay and rates.
+
+Output folder::
+
+    report.html              everything below, self-contained (figures inline)
+    summary.md, summary.csv  combined summary: every table cell for every reference kind
+    runs.csv                 one line per run: status, end reason, indicators
+    settings.json            what was flown
+    tables/                  table{2,3,5}_{reference}.{md,csv}, checkpoints.*, paper_self_check.*
+    figures/                 fig4_tc1_swing_{reference}.png ... fig8_tc2_swing_{reference}.png
+    series/                  <run>.parquet (and .csv): every signal of every run
+
+Failed runs are reported, never hidden, and never stop the others.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import platform
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable, Iterable, Sequence, TextIO
+
+from slungload.report.paper_values import PAPER_TABLES, TABLE_4_WAYPOINTS
+from slungload.report.runs import (
+    ERROR, MODELS, REFERENCE_KINDS, SKIPPED, TEST_CASE_VARIANTS, VARIANT_LABELS, RunPlan, RunRecord, fly,
+)
+
+QUICK_T_FINAL = {"tc1": 12.0, "tc2": 15.0}  # [s] run length in quick mode (TC1's step is at 5 s)
+HEARTBEAT_S = 30.0  # print a "still running" line when no run has finished for this long [s]
+
+
+# --------------------------------------------------------------------------- plan
+def parse_references(refs: str | Iterable[str]) -> tuple[str, ...]:
+    """``"step,quintic"`` or ``["step", "quintic"]`` -> validated tuple, order kept, no repeats."""
+    items = [r.strip() for r in (refs.split(",") if isinstance(refs, str) else refs)]
+    items = [r for r in items if r]
+    if not items:
+        raise ValueError(f"references = {refs!r}: give at least one of {', '.join(REFERENCE_KINDS)}")
+    for r in items:
+        if r not in REFERENCE_KINDS:
+            raise ValueError(f"references = {refs!r}: {r!r} is not a reference kind "
+                             f"(expected a comma-separated subset of {', '.join(REFERENCE_KINDS)})")
+    return tuple(dict.fromkeys(items))
+
+
+def plan_runs(model: str = "hifi", references: Iterable[str] = REFERENCE_KINDS, *, quick: bool = False,
+              t_final: float | None = None, overrides: dict | None = None) -> list[RunPlan]:
+    """Every run of the reproduction, in report order (reference, test case, variant).
+
+    ``t_final`` [s] overrides every run's length; otherwise quick mode uses ``QUICK_T_FINAL``
+    and full mode the scenario files' ``sim.t_final``.
+    """
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}: expected one of {', '.join(MODELS)}")
+    if t_final is not None and not (isinstance(t_final, (int, float)) and t_final > 0):
+        raise ValueError(f"t_final = {t_final!r}: must be a positive number of seconds")
+    over = tuple(sorted((overrides or {}).items()))
+    plans = []
+    for ref in parse_references(references):
+        for tc, variants in TEST_CASE_VARIANTS.items():
+            length = t_final if t_final is not None else (QUICK_T_FINAL[tc] if quick else None)
+            for v in variants:
+                plans.append(RunPlan(test_case=tc, variant=v, reference=ref, model=model, t_final=length,
+                                     overrides=over))
+    return plans
+
+
+# --------------------------------------------------------------------------- progress
+def _clock(s: float) -> str:
+    if not math.isfinite(s):
+        return "?"
+    s = int(round(s))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+class Progress:
+    """stderr lines as runs finish: run k/N, name, how it ended, elapsed, ETA."""
+
+    def __init__(self, plans: Sequence[RunPlan], workers: int, stream: TextIO | None = None,
+                 enabled: bool = True):
+        self.total = len(plans)
+        self.to_fly = sum(p.available for p in plans)
+        self.workers = max(1, workers)
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.done = 0
+        self.flown = 0
+        self.flown_wall = 0.0
+        self.t0 = time.perf_counter()
+        self.width = max((len(p.name) for p in plans), default=10)
+
+    def _print(self, text: str) -> None:
+        if self.enabled:
+            print(text, file=self.stream, flush=True)
+
+    def start(self, model: str) -> None:
+        self._print(f"reproduce: {self.total} runs ({self.to_fly} to fly on the {model} plant, "
+                    f"{self.total - self.to_fly} not available on it) on {self.workers} worker(s)")
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def eta(self) -> float:
+        remaining = self.to_fly - self.flown
+        if remaining <= 0:
+            return 0.0
+        if self.flown == 0:
+            return float("nan")
+        return self.flown_wall / self.flown * remaining / min(self.workers, remaining)
+
+    def update(self, rec: RunRecord) -> None:
+        self.done += 1
+        if rec.status != SKIPPED:
+            self.flown += 1
+            self.flown_wall += rec.wall_time if math.isfinite(rec.wall_time) else 0.0
+        if rec.status == SKIPPED:
+            how = "skipped: not available on this plant"
+        elif rec.status == ERROR:
+            how = f"ERROR: {rec.message}"
+        else:
+            how = (f"{'FAILED ' if rec.failed else ''}{rec.end_reason} at {rec.t_end:.2f}/{rec.t_final:.2f} s "
+                   f"sim, {rec.wall_time:.1f} s wall")
+        self._print(f"[{self.done:>{len(str(self.total))}}/{self.total}] {rec.name:<{self.width}}  {how}  | "
+                    f"elapsed {_clock(self.elapsed())}, ETA {_clock(self.eta())}")
+
+    def heartbeat(self, running: Sequence[str]) -> None:
+        self._print(f"    ... still running: {', '.join(running)} | elapsed {_clock(self.elapsed())}, "
+                    f"ETA {_clock(self.eta())}")
+
+
+# --------------------------------------------------------------------------- execution
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, write_csv: bool = True,
+            runner: Callable | None = None, progress: Progress | None = None) -> list[RunRecord]:
+    """Fly every plan (in a process pool when ``workers`` > 1); records in plan order.
+
+    A run that raises, or whose worker process dies, is recorded as an 'error' run.
+    ``runner`` must be picklable when ``workers`` > 1.
+    """
+    records: dict[int, RunRecord] = {}
+
+    def done(i: int, rec: RunRecord) -> None:
+        records[i] = rec
+        if progress is not None:
+            progress.update(rec)
+
+    flyable = [i for i, p in enumerate(plans) if p.available]
+    for i, p in enumerate(plans):
+        if not p.available:  # answered at once, without a worker
+            done(i, fly(p, None))
+    n_workers = min(workers, len(flyable))
+    if n_workers <= 1:
+        for i in flyable:
+            done(i, fly(plans[i], series_dir, write_csv=write_csv, runner=runner))
+    else:
+        # the longest runs first, so that no worker is left with a long one at the end
+        order = sorted(flyable, key=lambda i: -(plans[i].t_final or 0.0))
+        pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=_mp_context())
+        try:
+            futures = {pool.submit(fly, plans[i], series_dir, write_csv=write_csv, runner=runner): i
+                       for i in order}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=HEARTBEAT_S, return_when=FIRST_COMPLETED)
+                if not finished and progress is not None:
+                    progress.heartbeat([plans[futures[f]].name for f in pending if f.running()])
+                for fut in finished:
+                    i = futures[fut]
+                    try:
+                        rec = fut.result()
+                    except Exception as exc:  # the worker died (BrokenProcessPool) or pickling failed
+                        rec = RunRecord(plan=plans[i], status=ERROR, end_reason=ERROR,
+                                        message=f"worker failed: {type(exc).__name__}: {exc}",
+                                        t_final=float(plans[i].t_final or float("nan")))
+                    done(i, rec)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return [records[i] for i in range(len(plans))]
+
+
+# --------------------------------------------------------------------------- report
+@dataclass
+class ReproductionReport:
+    """Everything ``reproduce`` produced.
+
+    Attributes
+    ----------
+    out_dir : Path
+    settings : dict  what was flown (plant, lengths, seeds, rates, noise, delay)
+    records : list of RunRecord  one per run, in plan order
+    tables : list of ComparisonTable  Tables 2, 3, 5 for each reference kind
+    checkpoints : list of dict  Section 3.3's numbers against ours
+    figures : dict (figure id, reference) -> Path
+    files : list of Path  tables, summaries, settings (not figures or series)
+    html : Path or None
+    """
+
+    out_dir: Path
+    settings: dict
+    records: list
+    tables: list = field(default_factory=list)
+    checkpoints: list = field(default_factory=list)
+    figures: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)
+    html: Path | None = None
+
+    @property
+    def failed(self) -> list[RunRecord]:
+        return [r for r in self.records if r.failed]
+
+    def record(self, test_case: str, variant: str, reference: str) -> RunRecord | None:
+        for r in self.records:
+            p = r.plan
+            if (p.test_case, p.variant, p.reference) == (test_case, variant, reference):
+                return r
+        return None
+
+    def summary_text(self) -> str:
+        """Plain-text table of every run: status, end, t_m and the table indicators."""
+        head = ("run", "status", "end reason", "t_end[s]", "t_m[s]", "I_zeta[deg s]", "zeta_av[deg]",
+                "I_zdot[deg]", "zdot_av[deg/s]", "E_prop[Wh]", "wall[s]")
+        lines = [head]
+        for r in self.records:
+            ind = r.indicators if r.t_m_reached else r.to_end
+            mark = "‡" if r.failed else ("" if r.t_m_reached else "†")
+
+            def f(key, digits=2):
+                v = ind.get(key, float("nan"))
+                return f"{v:.{digits}f}{mark}" if math.isfinite(v) else "-"
+
+            t_m = r.indicators.get("t_m", float("nan"))
+            lines.append((r.name, r.status.upper() if r.failed else r.status, r.end_reason,
+                          f"{r.t_end:.2f}" if math.isfinite(r.t_end) else "-",
+                          f"{t_m:.2f}" if math.isfinite(t_m) else "-", f("I_zeta"), f("zeta_av", 3),
+                          f("I_zetadot", 3), f("zetadot_av", 4), f("E_prop"),
+                          f"{r.wall_time:.1f}" if math.isfinite(r.wall_time) else "-"))
+        widths = [max(len(str(row[k])) for row in lines) for k in range(len(head))]
+        out = ["  ".join(str(c).ljust(w) if k == 0 else str(c).rjust(w) for k, (c, w) in enumerate(zip(row, widths)))
+               for row in lines]
+        out.insert(1, "-" * len(out[0]))
+        out.append("† t_m not reached: integrals and averages over the whole run [0, t_end]. "
+                   "‡ failed run: over the part that ran.")
+        if self.failed:
+            out.append(f"FAILED runs ({len(self.failed)}): " + ", ".join(r.name for r in self.failed))
+        return "\n".join(out)
+
+
+def _settings(plans: Sequence[RunPlan], model: str, quick: bool, references, workers: int,
+              overrides: dict | None) -> dict:
+    import slungload
+
+    per_tc: dict[str, dict] = {}
+    for p in plans:
+        if p.test_case in per_tc:
+            continue
+        try:
+            sc = p.scenario()
+        except Exception as exc:
+            per_tc[p.test_case] = {"error": f"{type(exc).__name__}: {exc}"}
+            continue
+        per_tc[p.test_case] = {
+            "t_final_s": sc.sim.t_final, "seed": sc.sim.seed, "plant_dt_s": sc.sim.dt,
+            "controller_dt_s": sc.sim.controller_dt, "record_every": sc.sim.record_every,
+            "euler_noise_deg": sc.sensors.euler_noise_deg, "rate_noise_deg_s": sc.sensors.rate_noise_deg_s,
+            "sensors_enabled": bool(sc.sensors.enabled), "link_delay_s": sc.link.delay,
+            "link_loss_probability": sc.link.loss_probability, "drag": sc.drag, "wind": sc.wind.kind,
+            "alpha_solver": sc.sim.alpha_solver,
+        }
+    return {
+        "model": model, "quick": quick, "references": list(references), "workers": workers,
+        "runs": len(plans), "variants": {tc: list(v) for tc, v in TEST_CASE_VARIANTS.items()},
+        **{f"{tc} settings": v for tc, v in per_tc.items()},
+        "overrides": dict(overrides or {}),
+        "generated_utc": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S"),
+        "slungload": slungload.__version__, "python": platform.python_version(),
+    }
+
+
+def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
+    """Legend label -> Result (None when absent), label -> note, label -> style, label -> t_m."""
+    from slungload.report.figures import VARIANT_STYLES
+
+    runs, notes, styles, t_m = {}, {}, {}, {}
+    for v in TEST_CASE_VARIANTS[test_case]:
+        rec = report.record(test_case, v, reference)
+        label = VARIANT_LABELS[v].replace("K_z", "$K_z$")  # mathtext in the legend
+        if rec is not None and rec.failed and rec.result is not None:
+            label += f" (FAILED at {rec.t_end:.1f} s)"
+        if rec is None or rec.result is None or len(rec.result.t) == 0:
+            runs[label] = None
+            notes[label] = rec.message if rec is not None and rec.status == SKIPPED else \
+                (f"FAILED: {rec.message}" if rec is not None else "no run")
+        else:
+            runs[label] = rec.result
+            t_m[label] = rec.indicators.get("t_m", float("nan"))
+        styles[label] = VARIANT_STYLES[v]
+    return runs, notes, styles, t_m
+
+
+def make_figures(report: ReproductionReport, fig_dir: Path) -> dict:
+    """Figures 4-8 for every reference kind; returns (figure id, reference) -> path."""
+    from slungload.report import figures as F
+
+    out = {}
+    model = report.settings.get("model", "")
+    for ref in report.settings["references"]:
+        sub = f"reference '{ref}', {model} plant" + ("; quick (shortened) runs" if report.settings.get("quick") else "")
+        runs, notes, styles, t_m = _figure_runs(report, "tc1", ref)
+        specs = [
+            ("fig4", f"fig4_tc1_swing_{ref}.png",
+             lambda: F.swing_figure(runs, "Fig. 4: Test Case 1, swing angle and rate",
+                                    sub + "; dotted: t_m", styles=styles, notes=notes, t_m=t_m)),
+            ("fig5", f"fig5_tc1_energy_{ref}.png",
+             lambda: F.energy_figure(runs, "Fig. 5: Test Case 1, load kinetic energy and Agent 1 propulsive energy",
+                                     sub + "; dotted: t_m", styles=styles, notes=notes, t_m=t_m)),
+            ("fig6", f"fig6_tc1_load_factor_{ref}.png",
+             lambda: F.load_factor_figure(runs, "Fig. 6: Test Case 1, load factor along the primary axis (north)",
+                                          sub, styles=styles, notes=notes)),
+        ]
+        for fig_id, name, build in specs:
+            out[(fig_id, ref)] = _draw(build, fig_dir / name)
+        runs2, notes2, styles2, t_m2 = _figure_runs(report, "tc2", ref)
+        specs = [
+            ("fig7", f"fig7_tc2_ground_track_{ref}.png",
+             lambda: F.ground_track_figure(runs2, "Fig. 7: Test Case 2, ground track (NED: east right, north up)",
+                                           sub, waypoints=TABLE_4_WAYPOINTS, notes=notes2)),
+            ("fig8", f"fig8_tc2_swing_{ref}.png",
+             lambda: F.swing_figure(runs2, "Fig. 8: Test Case 2, swing angle and rate", sub + "; dotted: t_m",
+                                    styles=styles2, notes=notes2, t_m=t_m2)),
+        ]
+        for fig_id, name, build in specs:
+            out[(fig_id, ref)] = _draw(build, fig_dir / name)
+    return out
+
+
+def _draw(build: Callable, path: Path) -> Path:
+    from slungload.report.figures import save_png
+
+    return save_png(build(), path)
+
+
+def _write(path: Path, text: str, files: list) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    files.append(path)
+
+
+def _runs_dataframe(records: Sequence[RunRecord]):
+    import pandas as pd
+
+    from slungload.metrics.indicators import INDICATOR_UNITS
+
+    rows = []
+    for r in records:
+        row = {"run": r.name, "test_case": r.plan.test_case, "variant": r.plan.variant,
+               "controller": r.plan.controller, "kz_scale": r.plan.kz_scale, "reference": r.plan.reference,
+               "model": r.plan.model, "status": r.status, "failed": r.failed, "ended_early": r.ended_early,
+               "end_reason": r.end_reason, "message": r.message, "t_end": r.t_end, "t_final": r.t_final,
+               "wall_time": r.wall_time}
+        for k in INDICATOR_UNITS:
+            row[k] = r.indicators.get(k, float("nan"))
+        for k in ("I_zeta", "zeta_av", "I_zetadot", "zetadot_av", "E_prop"):
+            row[f"{k}_to_end"] = r.to_end.get(k, float("nan"))
+        row["files"] = ";".join(Path(f).name for f in r.files)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: dict, *,
+                 html: bool = True) -> ReproductionReport:
+    """Tables, figures, summaries and report.html from finished runs (no simulation here)."""
+    from slungload import load_scenario
+    from slungload.report import tables as T
+    from slungload.report.html import write_report
+
+    out = Path(out_dir)
+    report = ReproductionReport(out_dir=out, settings=settings, records=list(records))
+    files = report.files
+    for ref in settings["references"]:
+        for number, paper in PAPER_TABLES.items():
+            recs = {v: report.record(paper.test_case, v, ref) for v in TEST_CASE_VARIANTS[paper.test_case]}
+            t = T.compare_table(paper, recs, ref, settings["model"])
+            report.tables.append(t)
+            _write(out / "tables" / f"table{number}_{ref}.md", t.to_markdown(), files)
+            path = out / "tables" / f"table{number}_{ref}.csv"
+            t.to_dataframe().to_csv(path, index=False)
+            files.append(path)
+    report.checkpoints = T.checkpoint_rows(load_scenario("tc1"), load_scenario("tc2"))
+    _write(out / "tables" / "checkpoints.md", T.checkpoint_markdown(report.checkpoints), files)
+    T.checkpoint_dataframe(report.checkpoints).to_csv(out / "tables" / "checkpoints.csv", index=False)
+    files.append(out / "tables" / "checkpoints.csv")
+    _write(out / "tables" / "paper_self_check.md", T.self_check_markdown(), files)
+    T.self_check_dataframe().to_csv(out / "tables" / "paper_self_check.csv", index=False)
+    files.append(out / "tables" / "paper_self_check.csv")
+
+    run_lines = ["## Runs", ""] + [f"- {r.statement()}" for r in report.records] + [""]
+    _write(out / "summary.md", "# slungload reproduction\n\n" + "\n".join(run_lines) + "\n"
+           + T.summary_markdown(report.tables), files)
+    T.summary_dataframe(report.tables).to_csv(out / "summary.csv", index=False)
+    files.append(out / "summary.csv")
+    _runs_dataframe(report.records).to_csv(out / "runs.csv", index=False)
+    files.append(out / "runs.csv")
+    _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
+
+    report.figures = make_figures(report, out / "figures")
+    if html:
+        report.html = write_report(report, out / "report.html")
+    return report
+
+
+def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hifi",
+              references: str | Iterable[str] = REFERENCE_KINDS, workers: int | None = None,
+              progress: bool = True, *, t_final: float | None = None, overrides: dict | None = None,
+              write_csv: bool = True, html: bool = True, runner: Callable | None = None,
+              stream: TextIO | None = None) -> ReproductionReport:
+    """Fly the paper's runs and write its tables and figures into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path  output folder (created)
+    quick : bool  shortened runs (``QUICK_T_FINAL``) for smoke tests
+    model : 'hifi' or 'pointmass'  (the point-mass loop flies the CTC only: VC runs are
+        reported as not available on that plant)
+    references : comma-separated str or iterable  reference kinds to fly
+    workers : int or None  process-pool size (None: the CPU count; 1: in this process)
+    progress : bool  stderr progress lines
+    t_final : float or None  [s]  every run's length (overrides ``quick``)
+    overrides : dict or None  dotted scenario overrides applied to every run
+    write_csv : bool  write each run's time series as CSV besides Parquet
+    html : bool  write report.html
+    runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``);
+        picklable when workers > 1
+    stream : text stream for progress (default stderr)
+    """
+    refs = parse_references(references)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers = {workers!r}: must be a positive integer")
+    plans = plan_runs(model, refs, quick=quick, t_final=t_final, overrides=overrides)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = _settings(plans, model, quick, refs, workers, overrides)
+    prog = Progress(plans, min(workers, max(1, sum(p.available for p in plans))), stream=stream, enabled=progress)
+    prog.start(model)
+    records = execute(plans, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog)
+    report = build_report(records, out, settings, html=html)
+    if progress:
+        print(f"reproduce: wrote {out} ({len(report.figures)} figures, {len(report.tables)} tables"
+              f"{', report.html' if report.html else ''}) in {_clock(prog.elapsed())}",
+              file=stream if stream is not None else sys.stderr)
+    return report
+
+
+# --------------------------------------------------------------------------- CLI
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers {text!r}: expected a positive integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers {text!r}: expected a positive integer")
+    return n
+
+
+def _references_arg(text: str) -> tuple[str, ...]:
+    try:
+        return parse_references(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``slungload reproduce`` on an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "reproduce", help="fly the paper's runs and write Tables 2, 3, 5, Figures 4-8 and report.html",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    p.add_argument("--quick", action="store_true", help="shortened runs, for smoke tests")
+    p.add_argument("--model", choices=list(MODELS), default="hifi", help="plant (default hifi)")
+    p.add_argument("--references", type=_references_arg, default=REFERENCE_KINDS,
+                   help="comma-separated reference kinds to fly (default step,quintic,px4)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="parallel runs in a process pool (default: CPU count; 1: no pool)")
+    p.add_argument("--t-final", type=float, default=None, help="every run's length [s] (overrides --quick)")
+    p.add_argument("--no-html", action="store_true", help="do not write report.html")
+    p.add_argument("--no-csv", action="store_true", help="time series as Parquet only")
+    p.set_defaults(func=cmd_reproduce)
+    return p
+
+
+def cmd_reproduce(args) -> int:
+    """Exit status 0 when no run failed, 3 when some did (all are reported either way)."""
+    report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
+                       workers=args.workers, progress=True, t_final=args.t_final,
+                       write_csv=not args.no_csv, html=not args.no_html)
+    print(report.summary_text())
+    if report.html is not None:
+        print(f"report: {report.html}", file=sys.stderr)
+    return 3 if report.failed else 0

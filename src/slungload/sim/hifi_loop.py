@@ -1,0 +1,161 @@
+"""Simulation loop for the high-fidelity plant (Section 3.1).
+
+Rates (zero-order hold between updates):
+  - plant: fixed-step RK4 at ``sim.dt`` (200 Hz), rotor inflow solved at every RK stage;
+  - sensors: every plant step (noise on Euler angles and body rates, sensor mounting offset);
+  - cooperative layer (CTC or VC) and each vehicle's PX4 position/acceleration path:
+    every ``sim.controller_dt`` (100 Hz); the agents exchange states through the delayed,
+    lossy link (own state fresh, the other vehicle's and the load's ``link.delay`` late);
+  - attitude and body-rate loops and the allocation: ``px4.rate_loop_hz`` (200 Hz);
+  - rotor-speed commands -> SBUS counts (clipped to [sbus_min, sbus_max]) -> shaft-speed
+    command -> first-order motor lag (inside the plant state);
+  - wind: sampled at every plant step at each body.
+
+Randomness: one ``np.random.SeedSequence(sim.seed)`` spawns independent streams for each
+vehicle's sensors, the link and the wind, so changing one (e.g. turning the wind on) does not
+change the others' draws.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from slungload.control.ctc import AlphaSolveError, CooperativeTransportController
+from slungload.control.flightstack import PX4FlightStack
+from slungload.control.interfaces import PositionSetpoint, ThrustSetpoint
+from slungload.control.reference import make_reference
+from slungload.control.vc import VelocityController
+from slungload.model import hifi
+from slungload.model.geometry import trim_for
+from slungload.model.propulsion import saturated_speed_command
+from slungload.model.sensors import VehicleSensors
+from slungload.model.wind import WindField
+from slungload.scenario.spec import Scenario
+from slungload.sim.result import EndReason, Result, ResultBuilder
+from slungload.sim.views import make_exchange
+
+
+def make_cooperative_controller(sc: Scenario):
+    if sc.controller == "ctc":
+        return CooperativeTransportController(sc)
+    return VelocityController(sc)
+
+
+def run_hifi(sc: Scenario, controller=None, rotor_model: str = "bemt", progress=None) -> Result:
+    """Fly ``sc`` in the high-fidelity plant with its cooperative controller and PX4 stacks.
+
+    Parameters
+    ----------
+    controller : optional cooperative layer object (``update(t, views, ref)``); default from
+        ``sc.controller``
+    rotor_model : 'bemt' (the paper's plant) or 'quadratic' (kT/kQ, for comparisons)
+    progress : optional callable(t) called about once per simulated second
+    """
+    wall0 = time.perf_counter()
+    trim = trim_for(sc)
+    nv = sc.n_vehicles
+    params = hifi.pack_hifi(sc, rotor_model=rotor_model)
+    nr = int(params[hifi.P_NR])
+    x = hifi.initial_state(sc, trim, params)
+    ss = np.random.SeedSequence(sc.sim.seed)
+    seeds = ss.spawn(nv + 2)
+    sensors = [VehicleSensors.for_scenario(sc) for _ in range(nv)]
+    for i in range(nv):
+        sensors[i].reset(np.random.default_rng(seeds[i]))
+    exchange = make_exchange(nv, sc.link)
+    exchange.reset(np.random.default_rng(seeds[nv]))
+    wind = WindField(sc.wind, sc.atmosphere.field_elevation)
+    wind.reset(np.random.default_rng(seeds[nv + 1]))
+    stacks = [PX4FlightStack(sc, i) for i in range(nv)]
+    for s in stacks:
+        s.reset()
+    coop = controller if controller is not None else make_cooperative_controller(sc)
+    coop.reset()
+    st = hifi.unpack(x, nv, nr)
+    m, ml = sc.vehicle.mass, sc.payload.mass
+    cog0 = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
+    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
+
+    dt = sc.sim.dt
+    ctrl_every = int(round(sc.sim.controller_dt / dt))
+    inner_every = max(1, int(round(1.0 / (sc.px4.rate_loop_hz * dt))))
+    n_steps = int(round(sc.sim.t_final / dt))
+    mo = sc.motor
+    rec = ResultBuilder(sc)
+    omega_sat = st.rotor_speed.copy()
+    wind_now = np.zeros((nv + 1, 3))
+    u = (omega_sat, wind_now)
+    thrust_cmd = np.array(trim.u_bar, dtype=float)
+    alpha = np.zeros((nv, 3))
+    rs = None
+    reason, message = EndReason.TIME_UP, ""
+    next_progress = 1.0
+    for k in range(n_steps + 1):
+        t = k * dt
+        st = hifi.unpack(x, nv, nr)
+        # wind at every body (ZOH over the step)
+        bodies_p = np.vstack([st.p, st.p_load[None, :]])
+        bodies_v = np.vstack([st.v, st.v_load[None, :]])
+        wind_now = wind.sample(t, bodies_p, bodies_v, dt)
+        u = (omega_sat, wind_now)
+        diag = hifi.diagnostics(t, x, u, params)
+        if diag.n_fail > 0:
+            reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {diag.n_fail} rotor inflow solve(s) failed"
+            break
+        acc = diag.x_dot.reshape(-1)
+        meas = []
+        for i in range(nv):
+            o = hifi.vehicle_offset(i, nr)
+            a_i = acc[o + hifi.IDX_V:o + hifi.IDX_V + 3]
+            wd_i = acc[o + hifi.IDX_W:o + hifi.IDX_W + 3]
+            meas.append(sensors[i].measure(t, st.p[i], st.v[i], st.q[i], st.omega_b[i], a_i, wd_i))
+        if k % ctrl_every == 0:
+            r_cog = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
+            rs = ref.sample(t, st.p, r_cog, sc.sim.controller_dt)
+            # what the agents exchange: their own navigation solutions and the load's state
+            views = exchange.views(t, np.array([mm.p for mm in meas]), np.array([mm.v for mm in meas]),
+                                   st.p_load, st.v_load)
+            try:
+                sps = coop.update(t, views, rs)
+            except AlphaSolveError as exc:
+                reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
+                break
+            for i in range(nv):
+                stacks[i].update_outer(t, meas[i], sps[i])
+                if isinstance(sps[i], ThrustSetpoint):
+                    thrust_cmd[i] = sps[i].force
+                elif isinstance(sps[i], PositionSetpoint):
+                    thrust_cmd[i] = stacks[i].thrust_force_setpoint
+            if hasattr(coop, "alpha"):
+                alpha = np.array(coop.alpha)
+        if k % inner_every == 0:
+            cmd = np.stack([stacks[i].update_inner(t, meas[i]).omega for i in range(nv)])
+            omega_sat = saturated_speed_command(np.ascontiguousarray(cmd), float(mo.sbus_min),
+                                                float(mo.sbus_max), float(mo.omega_max))
+        u = (omega_sat, wind_now)
+        if k % sc.sim.record_every == 0:
+            rec.append(t=t, r_vehicles=st.p, v_vehicles=st.v, r_load=st.p_load, v_load=st.v_load,
+                       a_load=diag.load_acceleration, r_ref=rs.r, v_ref=rs.v, a_ref=rs.a,
+                       tension=diag.tension, thrust_cmd=thrust_cmd, thrust=diag.thrust_ned,
+                       waypoint_index=rs.waypoint_index, quat=st.q, omega_b=st.omega_b,
+                       rotor_speed=st.rotor_speed, shaft_power=diag.shaft_power, alpha=alpha,
+                       ref_finished=float(rs.finished), wind=wind_now[-1])
+        if k == n_steps:
+            break
+        x, n_fail = hifi.step(t, x, u, params, dt)
+        if n_fail > 0:
+            reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {n_fail} rotor inflow solve(s) failed"
+            break
+        if not np.all(np.isfinite(x)):
+            reason, message = EndReason.DIVERGED, f"t = {t + dt:.3f} s: state is not finite"
+            break
+        zmax = max(float(np.max(x[[hifi.vehicle_offset(i, nr) + 2 for i in range(nv)]])),
+                   float(x[hifi.load_offset(nv, nr) + 2]))
+        if zmax >= -sc.atmosphere.field_elevation * 0.0 and zmax >= 0.0:
+            reason, message = EndReason.CRASHED, f"t = {t + dt:.3f} s: a body reached the ground (z = {zmax:.2f} m)"
+            break
+        if progress is not None and t + dt >= next_progress:
+            progress(t + dt)
+            next_progress += 1.0
+    return rec.build(reason, message, wall_time=time.perf_counter() - wall0)

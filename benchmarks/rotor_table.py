@@ -169,12 +169,60 @@ def markdown(d):
     return "\n".join(lines)
 
 
+def timing(n_calls=5000):
+    """Microseconds per compiled 8-rotor rotor_forces_into call, measured inside numba.
+
+    Three cases at the TC1 hover: warm start equal to the answer; shaft speeds moved by
+    0.01 rad/s and by 1 rad/s between calls (an RK4 stage moves them by ~0.01-1 rad/s).
+    """
+    import math
+    import time
+
+    from numba import njit
+
+    from slungload.model.rotor import rotor_forces_into
+
+    pr = pack_rotor(load_scenario("tc1").rotor)
+
+    @njit
+    def loop(n, step, pr):
+        omega0 = np.full(8, 235.2)
+        omega = omega0.copy()
+        v_rel = np.zeros((8, 3))
+        T, Q, vi = np.empty(8), np.empty(8), np.full(8, np.nan)
+        regime = np.empty(8, dtype=np.int64)
+        acc = 0.0
+        for k in range(n):
+            for j in range(8):
+                omega[j] = omega0[j] + step * (k % 2)
+            rotor_forces_into(omega, v_rel, 1.2232, pr, UPPER, PARTNER, vi, T, Q, vi, regime)
+            acc += T[0]
+        return acc
+
+    out = {}
+    for step in (0.0, 0.01, 1.0):
+        loop(10, step, pr)
+        best = math.inf
+        for _ in range(7):  # best of 7: the machine is shared
+            t0 = time.perf_counter()
+            loop(n_calls, step, pr)
+            best = min(best, time.perf_counter() - t0)
+        out[f"dOmega={step:g} rad/s"] = best / n_calls * 1e6
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    ap.add_argument("--timing", action="store_true", help="also time the compiled kernel (us per call)")
     args = ap.parse_args(argv)
     d = build()
+    if args.timing:
+        d["timing_us_per_8_rotor_call"] = timing()
     print(json.dumps(d, indent=2) if args.json else markdown(d))
+    if args.timing and not args.json:
+        print("\nCompiled rotor_forces_into, 8 rotors, us per call: " +
+              ", ".join(f"{k}: {v:.2f}" for k, v in d["timing_us_per_8_rotor_call"].items()))
 
 
 if __name__ == "__main__":

@@ -208,6 +208,21 @@ def test_kernel_equals_reference(omega, v_rel, rho, guess):
     np.testing.assert_allclose(Q, Qr, rtol=1e-7, atol=1e-7)
 
 
+def test_regression_coaxial_newton_slope_must_be_refreshed():
+    # Regression: reusing the first Newton step's Phi'(w) for later steps of the coaxial pair
+    # diverged when the pair changes regime during the solve (here the lower rotor descends
+    # at 27 m/s, VRS / windmill brake, from a poor warm start). Phi' is refreshed every step.
+    omega = np.array([247.98377985943145, 189.1546244444073])
+    v_rel = np.array([[0.16279873987960036, -0.21414784231066467, 1.07799483902105],
+                      [3.3078713765862373, 0.728458578350982, 26.864205850192477]])
+    guess = np.array([14.311041388314052, -3.990059399947911])
+    up, partner = np.array([1.0, 0.0]), np.array([1, 0], dtype=np.int64)
+    T, Q, vi, n_fail = rotor_forces(omega, v_rel, 1.2, PR, up, partner, guess)
+    Tr, Qr, vir, n_fail_r = rotor_forces_reference(omega, v_rel, 1.2, PR, up, partner, guess)
+    assert n_fail == 0 and n_fail_r == 0
+    np.testing.assert_allclose(vi, vir, atol=1e-8)
+
+
 def test_warm_start_does_not_change_the_answer_and_is_deterministic():
     omega = np.full(8, 240.0) + np.arange(8)
     v_rel = np.tile([3.0, 1.0, 0.5], (8, 1))

@@ -271,7 +271,8 @@ def _regime_bracket(U, vz, vxy2, pr):
     if vz >= 0.0:
         g0 = _residual(0.0, U, vz, vxy2, w, pr)
         if g0 <= 0.0:
-            a, fa, b, fb, regime = 0.0, g0, hi, _residual(hi, U, vz, vxy2, w, pr), NORMAL
+            # g(hi) > 0 always here (2 hi^2 dwarfs the thrust); evaluated only if Brent needs it.
+            a, fa, b, fb, regime = 0.0, g0, hi, math.inf, NORMAL
         else:
             # Thrust < 0 at v = 0: windmill-brake branch, g increasing on [-V_z/2, 0].
             a = max(-0.5 * vz, lo)
@@ -295,6 +296,12 @@ def _regime_bracket(U, vz, vxy2, pr):
         regime = VRS
     ok = fa <= 0.0 <= fb
     return a, b, fa, fb, w, regime, ok
+
+
+@njit(cache=True, inline="always")
+def _known(f, x, U, vz, vxy2, w, pr):
+    """f, or the residual at x when f is the not-yet-evaluated marker +inf."""
+    return _residual(x, U, vz, vxy2, w, pr) if f == math.inf else f
 
 
 @njit(cache=True)
@@ -339,7 +346,7 @@ def _solve_inflow(U, vz, vxy2, guess, pr):
         lo = max(a, guess - delta)
         hi = min(b, guess + delta)
         flo = _residual(lo, U, vz, vxy2, w, pr)
-        fhi = _residual(hi, U, vz, vxy2, w, pr)
+        fhi = _known(fb, b, U, vz, vxy2, w, pr) if hi == b else _residual(hi, U, vz, vxy2, w, pr)
         while flo > 0.0:
             hi, fhi = lo, flo
             delta *= 8.0
@@ -349,12 +356,15 @@ def _solve_inflow(U, vz, vxy2, guess, pr):
             lo, flo = hi, fhi
             delta *= 8.0
             hi = min(b, guess + delta)
-            fhi = fb if hi == b else _residual(hi, U, vz, vxy2, w, pr)
+            fhi = _known(fb, b, U, vz, vxy2, w, pr) if hi == b else _residual(hi, U, vz, vxy2, w, pr)
         a, fa, b, fb = lo, flo, hi, fhi
         if fa == 0.0:
             return a, regime, True
         if fb == 0.0:
             return b, regime, True
+    fb = _known(fb, b, U, vz, vxy2, w, pr)
+    if not fb >= 0.0:
+        return math.nan, FAILED, False
     v, conv = _brent(a, b, fa, fb, U, vz, vxy2, w, pr)
     if not conv:
         return v, FAILED, False

@@ -1,1 +1,9 @@
-"""slungload.report"""
+"""slungload.report: the paper's tables and figures from Results (never re-simulates them).
+
+- ``paper_values``: every number printed in Section 3.3 and Tables 2-5, as data
+- ``runs``: the runs of the reproduction (RunPlan), flying one (fly) and its RunRecord
+- ``tables``: Tables 2, 3, 5 with ours beside the paper's, differences, Markdown/CSV
+- ``figures``: Figures 4-8 (matplotlib, Agg canvas, no pyplot)
+- ``html``: the self-contained report.html
+- ``reproduce``: ``reproduce(out_dir, ...)`` and the ``slungload reproduce`` command
+"""

@@ -64,8 +64,10 @@ def _finish(fig, title: str, subtitle: str | None):
     fig.suptitle(title if not subtitle else f"{title}\n{subtitle}", fontsize=11)
 
 
-def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, size=(9.0, 6.5)):
-    """Stacked panels sharing t; ``panels`` = [(y label, fn(result) -> array or None, no-data text)]."""
+def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, failed, size=(9.0, 6.5)):
+    """Stacked panels sharing t; ``panels`` = [(y label, fn(result) -> array or None, no-data text)].
+
+    Labels in ``failed`` get an × where their curve stops."""
     fig, axes = _new_figure(len(panels), 1, size, sharex=True)
     for p, (ylabel, signal, no_data) in enumerate(panels):
         ax = axes[p, 0]
@@ -78,6 +80,8 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, size=(9.0, 6
             if y is None:
                 continue
             ax.plot(res.t, y, label=label, **st)
+            if failed and label in failed:  # where the failed run stopped
+                ax.plot(res.t[-1], y[-1], "x", ms=9, mew=2, color=st.get("color"))
             _mark_t_m(ax, t_m, label, st)
             drawn += 1
         ax.set_ylabel(ylabel)
@@ -93,10 +97,12 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, size=(9.0, 6
 
 
 def swing_figure(runs: Mapping[str, object], title: str, subtitle: str | None = None, *,
-                 styles=None, notes=None, t_m=None) -> Figure:
+                 styles=None, notes=None, t_m=None, failed=None) -> Figure:
     """Figs. 4 and 8: swing angle ζ [deg] and rate ζ̇ [deg/s] against time.
 
-    ``t_m`` (label -> maneuver time [s]) draws a dotted vertical line per run.
+    Keywords shared by the time-history figures: ``styles`` (label -> plot kwargs), ``notes``
+    (label -> why a run has no data), ``t_m`` (label -> maneuver time [s], drawn as a dotted
+    vertical line), ``failed`` (labels of failed runs, an × where they stop).
     """
     def zeta(r):
         return swing(r)[0] * RAD2DEG
@@ -105,28 +111,28 @@ def swing_figure(runs: Mapping[str, object], title: str, subtitle: str | None = 
         return swing(r)[1] * RAD2DEG
 
     return _time_panels(runs, [(r"swing angle $\zeta$ [deg]", zeta, None), (r"swing rate $\dot\zeta$ [deg/s]", zeta_dot, None)],
-                        title, subtitle, styles, notes, t_m)
+                        title, subtitle, styles, notes, t_m, failed)
 
 
 def energy_figure(runs: Mapping[str, object], title: str, subtitle: str | None = None, *,
-                  styles=None, notes=None, t_m=None) -> Figure:
+                  styles=None, notes=None, t_m=None, failed=None) -> Figure:
     """Fig. 5: load kinetic energy E_kin,l(t) [J] and Agent 1's propulsive energy E_prop(t) [Wh]."""
     return _time_panels(
         runs,
         [(r"load kinetic energy $E_{kin,l}$ [J]", load_kinetic_energy, None),
          (r"Agent 1 propulsive energy $E_{prop}$ [Wh]", cumulative_propulsive_energy,
           "E_prop: no rotor data (the point-mass plant has no rotors)")],
-        title, subtitle, styles, notes, t_m)
+        title, subtitle, styles, notes, t_m, failed)
 
 
 def load_factor_figure(runs: Mapping[str, object], title: str, subtitle: str | None = None, *,
-                       axis: int = 0, styles=None, notes=None, t_m=None) -> Figure:
+                       axis: int = 0, styles=None, notes=None, t_m=None, failed=None) -> Figure:
     """Fig. 6: load factor n = (g - a_l)/g along one NED axis (default 0: north, the
     direction of Test Case 1's move)."""
     name = "xyz"[axis]
     return _time_panels(runs, [(rf"load factor $n_{name} = (g - a_l)_{name}\,/\,g$ [-]",
                                 lambda r: load_factor_history(r)[:, axis], None)],
-                        title, subtitle, styles, notes, t_m, size=(9.0, 4.2))
+                        title, subtitle, styles, notes, t_m, failed, size=(9.0, 4.2))
 
 
 def ground_track_figure(runs: Mapping[str, object], title: str, subtitle: str | None = None, *,

@@ -136,6 +136,9 @@ class Progress:
         self._print(f"[{self.done:>{len(str(self.total))}}/{self.total}] {rec.name:<{self.width}}  {how}  | "
                     f"elapsed {_clock(self.elapsed())}, ETA {_clock(self.eta())}")
 
+    def note(self, text: str) -> None:
+        self._print(f"reproduce: {text}")
+
     def heartbeat(self, running: Sequence[str]) -> None:
         self._print(f"    ... still running: {', '.join(running)} | elapsed {_clock(self.elapsed())}, "
                     f"ETA {_clock(self.eta())}")
@@ -145,6 +148,20 @@ class Progress:
 def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _probe() -> int:
+    return os.getpid()
+
+
+def _pool_works(pool: ProcessPoolExecutor) -> bool:
+    """Whether worker processes start at all (they do not when, e.g., the main module is
+    read from stdin and cannot be re-imported by forkserver/spawn workers)."""
+    try:
+        pool.submit(_probe).result(timeout=300)
+        return True
+    except Exception:
+        return False
 
 
 def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, write_csv: bool = True,
@@ -173,6 +190,13 @@ def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, 
         # the longest runs first, so that no worker is left with a long one at the end
         order = sorted(flyable, key=lambda i: -(plans[i].t_final or 0.0))
         pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=_mp_context())
+        if not _pool_works(pool):
+            pool.shutdown(wait=True, cancel_futures=True)
+            if progress is not None:
+                progress.note("worker processes could not start; flying every run in this process")
+            for i in flyable:
+                done(i, fly(plans[i], series_dir, write_csv=write_csv, runner=runner))
+            return [records[i] for i in range(len(plans))]
         try:
             futures = {pool.submit(fly, plans[i], series_dir, write_csv=write_csv, runner=runner): i
                        for i in order}
@@ -294,15 +318,17 @@ def _settings(plans: Sequence[RunPlan], model: str, quick: bool, references, wor
 
 
 def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
-    """Legend label -> Result (None when absent), label -> note, label -> style, label -> t_m."""
+    """Figure keywords: label -> Result (None when absent), label -> note, label -> style,
+    label -> t_m, and the labels of failed runs."""
     from slungload.report.figures import VARIANT_STYLES
 
-    runs, notes, styles, t_m = {}, {}, {}, {}
+    runs, notes, styles, t_m, failed = {}, {}, {}, {}, set()
     for v in TEST_CASE_VARIANTS[test_case]:
         rec = report.record(test_case, v, reference)
         label = VARIANT_LABELS[v].replace("K_z", "$K_z$")  # mathtext in the legend
         if rec is not None and rec.failed and rec.result is not None:
             label += f" (FAILED at {rec.t_end:.1f} s)"
+            failed.add(label)
         if rec is None or rec.result is None or len(rec.result.t) == 0:
             runs[label] = None
             notes[label] = rec.message if rec is not None and rec.status == SKIPPED else \
@@ -311,7 +337,7 @@ def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
             runs[label] = rec.result
             t_m[label] = rec.indicators.get("t_m", float("nan"))
         styles[label] = VARIANT_STYLES[v]
-    return runs, notes, styles, t_m
+    return {"styles": styles, "notes": notes, "t_m": t_m, "failed": failed}, runs
 
 
 def make_figures(report: ReproductionReport, fig_dir: Path) -> dict:
@@ -322,38 +348,24 @@ def make_figures(report: ReproductionReport, fig_dir: Path) -> dict:
     model = report.settings.get("model", "")
     for ref in report.settings["references"]:
         sub = f"reference '{ref}', {model} plant" + ("; quick (shortened) runs" if report.settings.get("quick") else "")
-        runs, notes, styles, t_m = _figure_runs(report, "tc1", ref)
-        specs = [
-            ("fig4", f"fig4_tc1_swing_{ref}.png",
-             lambda: F.swing_figure(runs, "Fig. 4: Test Case 1, swing angle and rate",
-                                    sub + "; dotted: t_m", styles=styles, notes=notes, t_m=t_m)),
-            ("fig5", f"fig5_tc1_energy_{ref}.png",
-             lambda: F.energy_figure(runs, "Fig. 5: Test Case 1, load kinetic energy and Agent 1 propulsive energy",
-                                     sub + "; dotted: t_m", styles=styles, notes=notes, t_m=t_m)),
-            ("fig6", f"fig6_tc1_load_factor_{ref}.png",
-             lambda: F.load_factor_figure(runs, "Fig. 6: Test Case 1, load factor along the primary axis (north)",
-                                          sub, styles=styles, notes=notes)),
+        kw1, tc1 = _figure_runs(report, "tc1", ref)
+        kw2, tc2 = _figure_runs(report, "tc2", ref)
+        dotted = sub + "; dotted: t_m"
+        jobs = [
+            ("fig4", "tc1_swing", F.swing_figure, tc1, "Fig. 4: Test Case 1, swing angle and rate", dotted, kw1),
+            ("fig5", "tc1_energy", F.energy_figure, tc1,
+             "Fig. 5: Test Case 1, load kinetic energy and Agent 1 propulsive energy", dotted, kw1),
+            ("fig6", "tc1_load_factor", F.load_factor_figure, tc1,
+             "Fig. 6: Test Case 1, load factor along the primary axis (north)", sub, {**kw1, "t_m": None}),
+            ("fig7", "tc2_ground_track", F.ground_track_figure, tc2,
+             "Fig. 7: Test Case 2, ground track (NED: east right, north up)", sub,
+             {"waypoints": TABLE_4_WAYPOINTS, "notes": kw2["notes"]}),
+            ("fig8", "tc2_swing", F.swing_figure, tc2, "Fig. 8: Test Case 2, swing angle and rate", dotted, kw2),
         ]
-        for fig_id, name, build in specs:
-            out[(fig_id, ref)] = _draw(build, fig_dir / name)
-        runs2, notes2, styles2, t_m2 = _figure_runs(report, "tc2", ref)
-        specs = [
-            ("fig7", f"fig7_tc2_ground_track_{ref}.png",
-             lambda: F.ground_track_figure(runs2, "Fig. 7: Test Case 2, ground track (NED: east right, north up)",
-                                           sub, waypoints=TABLE_4_WAYPOINTS, notes=notes2)),
-            ("fig8", f"fig8_tc2_swing_{ref}.png",
-             lambda: F.swing_figure(runs2, "Fig. 8: Test Case 2, swing angle and rate", sub + "; dotted: t_m",
-                                    styles=styles2, notes=notes2, t_m=t_m2)),
-        ]
-        for fig_id, name, build in specs:
-            out[(fig_id, ref)] = _draw(build, fig_dir / name)
+        for fig_id, what, draw, runs, title, subtitle, kwargs in jobs:
+            fig = draw(runs, title, subtitle, **kwargs)
+            out[(fig_id, ref)] = F.save_png(fig, fig_dir / f"{fig_id}_{what}_{ref}.png")
     return out
-
-
-def _draw(build: Callable, path: Path) -> Path:
-    from slungload.report.figures import save_png
-
-    return save_png(build(), path)
 
 
 def _write(path: Path, text: str, files: list) -> None:

@@ -276,7 +276,7 @@ def compare_table(paper: PaperTable, records: Mapping[str, RunRecord | None], re
 
 
 # --------------------------------------------------------------------------- combined summary
-def summary_dataframe(tables) -> "pd.DataFrame":  # noqa: F821
+def summary_dataframe(tables):
     """Every cell of every ComparisonTable, one row each (long format)."""
     import pandas as pd
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True)
+@njit
 def rk4_step(f, t, x, u, params, dt):
     """x(t + dt) by one classical RK4 step of dx/dt = f(t, x, u, params), u held."""
     k1 = f(t, x, u, params)
@@ -25,7 +25,7 @@ def rk4_step(f, t, x, u, params, dt):
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(cache=True)
+@njit
 def rk4_step_flagged(g, t, x, u, params, dt):
     """As :func:`rk4_step` for ``g -> (x_dot, n_fail)``; returns (x_new, n_fail summed over stages)."""
     k1, n1 = g(t, x, u, params)

@@ -1,0 +1,170 @@
+"""A reduced-length reproduction (point-mass plant, seconds-long runs) end to end."""
+from __future__ import annotations
+
+import io
+import re
+import struct
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slungload.cli import main
+from slungload.report.paper_values import PAPER_TABLES, TABLE_INDICATORS
+from slungload.report.reproduce import parse_references, plan_runs, reproduce
+from slungload.report.runs import FAILED, OK, SKIPPED
+from slungload.report.tables import FAILED_PART, NOT_RUN
+from slungload.sim import run as sim_run
+
+REFS = ("step", "quintic", "px4")
+FIGURES = ("fig4_tc1_swing", "fig5_tc1_energy", "fig6_tc1_load_factor", "fig7_tc2_ground_track", "fig8_tc2_swing")
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    stream = io.StringIO()
+    report = reproduce(out, model="pointmass", references=",".join(REFS), workers=2, t_final=6.0,
+                       stream=stream)
+    return out, report, stream.getvalue()
+
+
+def _png_size(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, path
+    width, height = struct.unpack(">II", data[16:24])  # IHDR
+    return width, height
+
+
+def test_plan_has_every_run_of_the_paper_for_every_reference():
+    plans = plan_runs("hifi", REFS)
+    names = {p.name for p in plans}
+    assert len(plans) == 18
+    for ref in REFS:
+        for v in ("vc", "ctc", "ctc-0.8kz", "ctc-1.2kz"):
+            assert f"tc1-{v}-{ref}" in names
+        for v in ("vc", "ctc"):
+            assert f"tc2-{v}-{ref}" in names
+    sc = next(p for p in plans if p.name == "tc1-ctc-0.8kz-px4").scenario()
+    assert (sc.controller, sc.gains.kz_scale, sc.reference.kind, sc.model) == ("ctc", 0.8, "px4", "hifi")
+    assert sc.sim.seed == next(p for p in plans if p.name == "tc1-vc-px4").scenario().sim.seed
+    with pytest.raises(ValueError, match="references"):
+        parse_references("step,jump")
+
+
+def test_every_table_row_and_file_is_written(quick):
+    out, report, _ = quick
+    assert len(report.tables) == 3 * len(PAPER_TABLES)
+    for ref in REFS:
+        for number, paper in PAPER_TABLES.items():
+            md = (out / "tables" / f"table{number}_{ref}.md").read_text(encoding="utf-8")
+            n_rows = sum(1 for line in md.splitlines() if re.match(r"\| (t_m|I_ζ|ζ_av|I_ζ̇|ζ̇_av|E_prop)", line))
+            assert n_rows == len(TABLE_INDICATORS), (number, ref)
+            df = pd.read_csv(out / "tables" / f"table{number}_{ref}.csv")
+            assert list(df["indicator"]) == list(TABLE_INDICATORS)
+            for col in paper.columns:
+                assert f"{col.key}_diff_pct" in df.columns
+    summary = pd.read_csv(out / "summary.csv")
+    assert set(summary["reference"]) == set(REFS)
+    assert len(summary) == 3 * sum(len(p.rows) * len(p.columns) for p in PAPER_TABLES.values())
+    runs = pd.read_csv(out / "runs.csv")
+    assert len(runs) == 18
+
+
+def test_vc_on_the_point_mass_plant_is_reported_not_available(quick):
+    _, report, _ = quick
+    for r in report.records:
+        if r.plan.controller == "vc":
+            assert r.status == SKIPPED and "not available on this plant" in r.message and r.result is None
+        else:
+            assert r.status == OK and r.result is not None
+    t3 = next(t for t in report.tables if t.paper.number == 3 and t.reference == "step")
+    assert all(t3.cell(ind, "vc").ours.flag == NOT_RUN for ind in TABLE_INDICATORS)
+    assert "not available on this plant" in report.html.read_text(encoding="utf-8")
+
+
+def test_every_figure_is_a_non_empty_png(quick):
+    out, report, _ = quick
+    assert len(report.figures) == len(FIGURES) * len(REFS)
+    for ref in REFS:
+        for stem in FIGURES:
+            path = out / "figures" / f"{stem}_{ref}.png"
+            assert path.stat().st_size > 10_000, path
+            w, h = _png_size(path)
+            assert w >= 600 and h >= 400
+
+
+def test_time_series_are_written_and_read_back(quick):
+    out, report, _ = quick
+    for r in report.records:
+        if r.status != OK:
+            continue
+        df = pd.read_parquet(out / "series" / f"{r.name}.parquet")
+        assert len(df) == len(r.result.t)
+        assert np.allclose(df["r_load_x"], r.result.r_load[:, 0])
+        assert {"zeta_deg", "zetadot_deg_s", "E_kin_load_J", "n_x"} <= set(df.columns)
+        assert (out / "series" / f"{r.name}.csv").stat().st_size > 0
+
+
+def test_html_is_self_contained_with_every_table_and_figure(quick):
+    _, report, _ = quick
+    text = report.html.read_text(encoding="utf-8")
+    assert not re.search(r"https?://", text)
+    for t in report.tables:
+        assert f'id="table{t.paper.number}-{t.reference}"' in text
+    imgs = re.findall(r"<img [^>]*src=\"([^\"]+)\"", text)
+    assert len(imgs) == len(report.figures)
+    assert all(src.startswith("data:image/png;base64,") for src in imgs)
+    for r in report.records:
+        assert r.name in text
+
+
+def test_progress_lines_count_runs(quick):
+    _, _, log = quick
+    lines = [ln for ln in log.splitlines() if ln.startswith("[")]
+    assert len(lines) == 18
+    assert lines[-1].startswith("[18/18]") and "ETA" in lines[-1] and "elapsed" in lines[-1]
+
+
+def _raise_for_high_gain(scenario):
+    if scenario.gains.kz_scale > 1.0:
+        raise RuntimeError("injected failure")
+    return sim_run(scenario)
+
+
+def test_failed_and_raising_runs_are_reported_and_do_not_stop_the_others(tmp_path):
+    # RK4 at dt = 0.1 s is unstable for the 130 kN/m cable (omega_n dt ~ 5 > 2.8): the
+    # point-mass runs diverge within a couple of seconds, for real.
+    report = reproduce(tmp_path, model="pointmass", references="step", workers=1, t_final=3.0, progress=False,
+                       overrides={"sim.dt": 0.1, "sim.controller_dt": 0.1}, runner=_raise_for_high_gain,
+                       write_csv=False)
+    by_name = {r.name: r for r in report.records}
+    raised = by_name["tc1-ctc-1.2kz-step"]
+    assert raised.status == "error" and "injected failure" in raised.message and raised.failed
+    for name in ("tc1-ctc-step", "tc1-ctc-0.8kz-step", "tc2-ctc-step"):
+        r = by_name[name]
+        assert r.status == FAILED and r.failed and r.t_end < 3.0
+        assert r.end_reason in ("diverged", "solver_failed")
+        assert "FAILED" in r.statement()
+    t2 = next(t for t in report.tables if t.paper.number == 2)
+    assert t2.cell("I_zeta", "ctc").ours.flag == FAILED_PART
+    assert t2.cell("I_zeta", "ctc-1.2kz").ours.flag == NOT_RUN
+    html = report.html.read_text(encoding="utf-8")
+    assert "4 of 6 runs FAILED" in html
+    for name in ("tc1-ctc-step", "tc1-ctc-1.2kz-step"):
+        assert name in html
+    assert "FAILED runs (4)" in report.summary_text()
+    # figures are still drawn from the part that ran
+    assert all(p.stat().st_size > 0 for p in report.figures.values())
+
+
+def test_cli_reproduce(tmp_path, capsys):
+    code = main(["reproduce", "--out", str(tmp_path), "--model", "pointmass", "--references", "quintic",
+                 "--t-final", "2", "--workers", "1", "--no-html", "--no-csv"])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "tc1-ctc-quintic" in captured.out and "[6/6]" in captured.err
+    assert not (tmp_path / "report.html").exists()
+    assert (tmp_path / "tables" / "table3_quintic.md").exists()
+    assert not list((tmp_path / "series").glob("*.csv"))

@@ -84,7 +84,7 @@ N_PACKED = 13
 IDLE = 0  # Omega below omega_min: T = Q = 0
 NORMAL = 1  # normal working state (hover, climb, descent with edgewise speed)
 CLIMB_WINDMILL = 2  # fast climb, negative thrust (windmill-brake branch)
-VRS = 3  # vortex-ring state: momentum theory invalid, flagged
+VRS = 3  # vortex-ring state: momentum invalid, empirical inflow curve used, flagged
 WINDMILL_BRAKE = 4  # fast descent, far wake going up
 FAILED = -1  # no bracket / no convergence / non-finite input
 
@@ -94,7 +94,7 @@ INFLOW_RTOL = 4.0 * np.finfo(float).eps  # relative tolerance (scipy's minimum) 
 BRENT_MAXITER = 100
 BRACKET_MARGIN = 200.0  # outer bracket half-width beyond |V| [m/s], hifi-model.md
 WARM_START_WIDTH = 1e-3  # warm-start half-width: delta = WARM_START_WIDTH (1 + |guess|) [m/s]
-COAX_TOL = 1e-9  # Gauss-Seidel: stop when no v_i changes by more than this [m/s]
+COAX_TOL = 1e-9  # coaxial pair converged when |Phi(w) - w| <= this [m/s]; reference: 1/10 of it
 COAX_MAX_SWEEPS = 50  # Newton iterations per coaxial pair in the kernel
 REFERENCE_MAX_SWEEPS = 1000  # Gauss-Seidel sweeps in the reference (it contracts slowly near folds)
 TIP_LOSS_B_MIN = 0.5  # floor on B, reached only at C_T >= 0.5 (far outside any trim) [-]
@@ -347,17 +347,19 @@ def _solve_inflow(U, vz, vxy2, guess, pr):
         hi = min(b, guess + delta)
         flo = _residual(lo, U, vz, vxy2, w, pr)
         fhi = _known(fb, b, U, vz, vxy2, w, pr) if hi == b else _residual(hi, U, vz, vxy2, w, pr)
-        while flo > 0.0:
+        while flo > 0.0 and lo > a:
             hi, fhi = lo, flo
             delta *= 8.0
             lo = max(a, guess - delta)
             flo = fa if lo == a else _residual(lo, U, vz, vxy2, w, pr)
-        while fhi < 0.0:
+        while fhi < 0.0 and hi < b:
             lo, flo = hi, fhi
             delta *= 8.0
             hi = min(b, guess + delta)
             fhi = _known(fb, b, U, vz, vxy2, w, pr) if hi == b else _residual(hi, U, vz, vxy2, w, pr)
         a, fa, b, fb = lo, flo, hi, fhi
+        if not fa <= 0.0 <= fb:
+            return math.nan, FAILED, False  # the regime bracket did not hold a sign change
         if fa == 0.0:
             return a, regime, True
         if fb == 0.0:

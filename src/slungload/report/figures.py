@@ -47,12 +47,9 @@ def _style(label: str, k: int, styles: Mapping[str, dict] | None) -> dict:
     return {"color": _FALLBACK[k % len(_FALLBACK)], "lw": 1.3}
 
 
-def _note_missing(ax, runs, notes):
-    missing = [f"{lab}: {(notes or {}).get(lab, 'no data')}" for lab, r in runs.items()
-               if r is None or len(r.t) == 0]
-    if missing:
-        ax.text(0.01, 0.02, "\n".join(missing), transform=ax.transAxes, fontsize=8, va="bottom",
-                ha="left", color="0.35", bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.85})
+def _missing(runs, notes) -> list[str]:
+    """'label: why' for every run without data (listed under the title, not drawn)."""
+    return [f"{lab}: {(notes or {}).get(lab, 'no data')}" for lab, r in runs.items() if r is None or len(r.t) == 0]
 
 
 def _mark_t_m(ax, t_m, label, style):
@@ -90,9 +87,9 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, failed, size
             ax.legend(loc="upper right", fontsize=8)
         elif no_data:
             ax.text(0.5, 0.5, no_data, transform=ax.transAxes, ha="center", va="center", color="0.35")
-        _note_missing(ax, runs, notes)
     axes[-1, 0].set_xlabel("time t [s]")
-    _finish(fig, title, subtitle)
+    missing = _missing(runs, notes)
+    _finish(fig, title, "\n".join(([subtitle] if subtitle else []) + [f"not shown: {m}" for m in missing]))
     return fig
 
 

@@ -539,6 +539,7 @@ class SimSettings:
     record_every: int = 1  # keep every n-th plant step
     alpha_solver: str = "newton"  # 'lm' (paper: Levenberg-Marquardt from zero) or 'newton'
     pointmass_link: bool = False  # point-mass loop: route the controller through the delayed, lossy link
+    rotor_model: str = "bemt"  # hi-fi rotors: 'bemt' (the paper's plant) or 'quadratic' (its kT/kQ control model)
     stop_at_maneuver_end: bool = False  # end the run once t_m is reached (plus stop_margin)
     stop_margin: float = 5.0  # [s]
 
@@ -549,6 +550,7 @@ class SimSettings:
         _num(self, "seed", integer=True, nonneg=True)
         _num(self, "record_every", integer=True, positive=True)
         _choice(self, "alpha_solver", {"lm", "newton"})
+        _choice(self, "rotor_model", {"bemt", "quadratic"})
         _num(self, "stop_margin", nonneg=True)
         ratio = self.controller_dt / self.dt
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

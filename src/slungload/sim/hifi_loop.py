@@ -42,20 +42,21 @@ def make_cooperative_controller(sc: Scenario):
     return VelocityController(sc)
 
 
-def run_hifi(sc: Scenario, controller=None, rotor_model: str = "bemt", progress=None) -> Result:
+def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, progress=None) -> Result:
     """Fly ``sc`` in the high-fidelity plant with its cooperative controller and PX4 stacks.
 
     Parameters
     ----------
     controller : optional cooperative layer object (``update(t, views, ref)``); default from
         ``sc.controller``
-    rotor_model : 'bemt' (the paper's plant) or 'quadratic' (kT/kQ, for comparisons)
+    rotor_model : 'bemt' (the paper's plant) or 'quadratic' (kT/kQ, for comparisons); default
+        ``sim.rotor_model``
     progress : optional callable(t) called about once per simulated second
     """
     wall0 = time.perf_counter()
     trim = trim_for(sc)
     nv = sc.n_vehicles
-    params = hifi.pack_hifi(sc, rotor_model=rotor_model)
+    params = hifi.pack_hifi(sc, rotor_model=rotor_model or sc.sim.rotor_model)
     nr = int(params[hifi.P_NR])
     x = hifi.initial_state(sc, trim, params)
     ss = np.random.SeedSequence(sc.sim.seed)

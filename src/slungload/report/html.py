@@ -183,6 +183,9 @@ def render_report(report) -> str:
                 parts.append(f"<figure>{_img(path, f'{fig_id} {ref}')}<figcaption>"
                              f"{_e(FIGURE_CAPTIONS.get(fig_id, fig_id))} Reference '{_e(ref)}', "
                              f"file <code>{_e(Path(path).name)}</code>.</figcaption></figure>")
+    for anchor, title, body in getattr(report, "extra_sections", []):
+        parts.append(f"<h2 id=\"{_e(anchor)}\">{_e(title)}</h2>")
+        parts.append(body)
     parts.append("<h2 id=summary>Combined summary</h2>")
     parts.append(_summary_html(report.tables))
     parts += ["<h2 id=selfcheck>The paper's own relative columns, recomputed from its printed values</h2>",

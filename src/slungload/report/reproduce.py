@@ -244,6 +244,7 @@ class ReproductionReport:
     figures: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
     html: Path | None = None
+    extra_sections: list = field(default_factory=list)  # (anchor id, title, html) shown before the summary
 
     @property
     def failed(self) -> list[RunRecord]:
@@ -396,7 +397,8 @@ def _runs_dataframe(records: Sequence[RunRecord]):
 
 
 def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: dict, *,
-                 html: bool = True) -> ReproductionReport:
+                 html: bool = True, ladder: bool = False, ladder_workers: int = 1,
+                 ladder_t_final: float | None = None) -> ReproductionReport:
     """Tables, figures, summaries and report.html from finished runs (no simulation here)."""
     from slungload import load_scenario
     from slungload.report import tables as T
@@ -432,6 +434,18 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
 
     report.figures = make_figures(report, out / "figures")
+    if ladder:
+        from slungload.report.ladder import ladder_html, ladder_markdown, run_ladder
+
+        lad_ref = "quintic" if "quintic" in settings["references"] else settings["references"][0]
+        rows = run_ladder("tc1", "ctc", lad_ref, t_final=ladder_t_final, workers=ladder_workers)
+        _write(out / "tables" / "ctc_ladder.md", ladder_markdown(rows, "tc1", "ctc", lad_ref), files)
+        import pandas as pd
+
+        pd.DataFrame([r.as_dict() for r in rows]).to_csv(out / "tables" / "ctc_ladder.csv", index=False)
+        files.append(out / "tables" / "ctc_ladder.csv")
+        report.extra_sections.append(("ladder", "Where the faithful CTC breaks: a realism ladder",
+                                      ladder_html(rows, "tc1", "ctc", lad_ref)))
     if html:
         report.html = write_report(report, out / "report.html")
     return report
@@ -441,7 +455,7 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
               references: str | Iterable[str] = REFERENCE_KINDS, workers: int | None = None,
               progress: bool = True, *, t_final: float | None = None, overrides: dict | None = None,
               write_csv: bool = True, html: bool = True, runner: Callable | None = None,
-              stream: TextIO | None = None) -> ReproductionReport:
+              stream: TextIO | None = None, ladder: bool = False) -> ReproductionReport:
     """Fly the paper's runs and write its tables and figures into ``out_dir``.
 
     Parameters
@@ -460,6 +474,7 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``);
         picklable when workers > 1
     stream : text stream for progress (default stderr)
+    ladder : bool  also fly the realism ladder of the CTC (report/ladder.py; 6 more TC1 runs)
     """
     refs = parse_references(references)
     if workers is None:
@@ -473,7 +488,11 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     prog = Progress(plans, min(workers, max(1, sum(p.available for p in plans))), stream=stream, enabled=progress)
     prog.start(model)
     records = execute(plans, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog)
-    report = build_report(records, out, settings, html=html)
+    if ladder and progress:
+        print("reproduce: flying the CTC realism ladder (6 TC1 runs) ...", file=stream if stream is not None else sys.stderr)
+    lad_t = t_final if t_final is not None else (QUICK_T_FINAL["tc1"] if quick else None)
+    report = build_report(records, out, settings, html=html, ladder=ladder, ladder_workers=workers,
+                          ladder_t_final=lad_t)
     if progress:
         print(f"reproduce: wrote {out} ({len(report.figures)} figures, {len(report.tables)} tables"
               f"{', report.html' if report.html else ''}) in {_clock(prog.elapsed())}",
@@ -514,6 +533,8 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--t-final", type=float, default=None, help="every run's length [s] (overrides --quick)")
     p.add_argument("--no-html", action="store_true", help="do not write report.html")
     p.add_argument("--no-csv", action="store_true", help="time series as Parquet only")
+    p.add_argument("--no-ladder", action="store_true",
+                   help="skip the CTC realism ladder (6 extra TC1 runs, design model -> paper's set-up)")
     p.set_defaults(func=cmd_reproduce)
     return p
 
@@ -522,7 +543,7 @@ def cmd_reproduce(args) -> int:
     """Exit status 0 when no run failed, 3 when some did (all are reported either way)."""
     report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
                        workers=args.workers, progress=True, t_final=args.t_final,
-                       write_csv=not args.no_csv, html=not args.no_html)
+                       write_csv=not args.no_csv, html=not args.no_html, ladder=not args.no_ladder)
     print(report.summary_text())
     if report.html is not None:
         print(f"report: {report.html}", file=sys.stderr)

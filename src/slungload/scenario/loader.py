@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from slungload.scenario.spec import (
-    AtmosphereParams, CableParams, CTCGains, FormationParams, InitialState, LinkParams,
+    AtmosphereParams, CableParams, CTCGains, FormationParams, ImprovedGains, InitialState, LinkParams,
     MotorParams, PayloadParams, PX4Params, ReferenceSpec, RotorLayout, RotorParams, Scenario,
     ScenarioError, SensorParams, SimSettings, VehicleParams, WindParams,
 )
@@ -37,6 +37,7 @@ SECTIONS: dict[str, type] = {
     "wind": WindParams,
     "sensors": SensorParams,
     "link": LinkParams,
+    "sdc": ImprovedGains,
 }
 TOP_LEVEL = {"name", "description", "model", "controller", "drag"}
 

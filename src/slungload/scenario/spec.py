@@ -286,6 +286,57 @@ class CTCGains:
         return np.hstack([np.diag(self.k_rho), np.diag(self.k_sigma)])
 
 
+@dataclass(frozen=True)
+class ImprovedGains:
+    """Gains of the swing-damping cooperative controller ("sdc", control/improved.py).
+
+    Not in the paper: derived and tuned in docs/improved-controller.md (``slungload tune``).
+    Vector gains act along the formation frame (n, b, e_z): n normal to the trim cable plane
+    (the swing direction), b horizontal in that plane, e_z down; ``gains.kz_scale``
+    multiplies k_p, k_d and k_i (the per-vehicle gains, as it does K_z for the CTC).
+    """
+
+    k_p: Any = (0.309, 0.316, 0.316)  # slot position gain along (n, b, z) [1/s^2]
+    k_d: Any = (1.41, 1.10, 1.10)  # slot velocity gain [1/s]
+    k_i: Any = (0.0474, 0.0474, 0.0474)  # slot integral gain [1/s^3]
+    k_swing: float = 0.627  # swing-rate gain: pivot acceleration per load velocity across the plane [1/s]
+    k_swing_p: float = 0.376  # swing-position gain [1/s^2]
+    integral_limit: float = 2.0  # bound on each component of k_i * integral [m/s^2]
+    lead: float = 1.0  # fraction of the quasi-static swing lead fed forward [-], 0..1
+    acc_max: float = 0.25  # reference governor: acceleration budget of the formation [m/s^2]; inf = off
+    vel_max: float = 1.5  # reference governor: speed budget [m/s]
+    gov_k_p: float = 0.8  # reference governor: position gain near the target [1/s]
+    gov_k_v: float = 3.2  # reference governor: velocity gain [1/s]
+    predict: bool = True  # predict the link-delayed states forward by link.delay with their velocities
+
+    def __post_init__(self):
+        for nm in ("k_p", "k_d"):
+            v = _vec(self, nm, 3)
+            if np.any(v <= 0):
+                raise ScenarioError(f"sdc.{nm}", v.tolist(), "gains must be positive")
+        v = _vec(self, "k_i", 3)
+        if np.any(v < 0):
+            raise ScenarioError("sdc.k_i", v.tolist(), "gains must be non-negative")
+        _num(self, "k_swing", nonneg=True)
+        _num(self, "k_swing_p")
+        _num(self, "integral_limit", nonneg=True)
+        _num(self, "lead", nonneg=True, hi=1.0)
+        for nm in ("acc_max", "vel_max"):
+            raw = getattr(self, nm)
+            if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)) \
+                    or math.isnan(float(raw)) or not float(raw) > 0:
+                raise ScenarioError(f"sdc.{nm}", raw, "must be a positive number (inf turns the limit off)")
+            _set(self, nm, float(raw))
+        _num(self, "gov_k_p", positive=True)
+        _num(self, "gov_k_v", positive=True)
+        if self.gov_k_v < 2.0 * self.gov_k_p:
+            raise ScenarioError("sdc.gov_k_v", self.gov_k_v,
+                                f"must be at least 2 gov_k_p = {2 * self.gov_k_p:g} 1/s, or the governor "
+                                "overshoots its target (damping below 0.7)")
+        if not isinstance(self.predict, (bool, np.bool_)):
+            raise ScenarioError("sdc.predict", self.predict, "expected true or false")
+
+
 # --------------------------------------------------------------------------- flight stack
 @dataclass(frozen=True)
 class PX4Params:
@@ -566,7 +617,7 @@ class Scenario:
     name: str
     description: str
     model: str  # 'pointmass' | 'hifi'
-    controller: str  # 'ctc' | 'vc'
+    controller: str  # 'ctc' | 'vc' | 'sdc'
     vehicle: VehicleParams
     rotor: RotorParams
     rotor_layout: RotorLayout
@@ -583,11 +634,12 @@ class Scenario:
     wind: WindParams = field(default_factory=WindParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     link: LinkParams = field(default_factory=LinkParams)
+    sdc: ImprovedGains = field(default_factory=ImprovedGains)  # swing-damping controller (not in the paper)
     drag: bool = True  # aerodynamic drag on vehicles and load in the plant
 
     def __post_init__(self):
         _choice(self, "model", {"pointmass", "hifi"})
-        _choice(self, "controller", {"ctc", "vc"})
+        _choice(self, "controller", {"ctc", "vc", "sdc"})
         a = np.hypot(self.formation.a[0], self.formation.a[1])
         if a >= 2 * self.cable.length:
             raise ScenarioError("formation.a", self.formation.a.tolist(),

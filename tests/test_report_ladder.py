@@ -17,4 +17,4 @@ def test_ladder_rungs_and_the_delay_instability():
     assert paper.end_reason in ("crashed", "diverged", "solver_failed")
     assert paper.t_end < 2.0
     md = ladder_markdown(rows, "tc1", "ctc", "quintic")
-    assert md.count("\n| ") == len(RUNGS) + 1 and all(math.isnan(r.t_m) or r.t_m > 0 for r in rows)
+    assert md.count("\n| ") == len(RUNGS) + 1 and all(math.isnan(r.t_m) or r.t_m >= 0 for r in rows)

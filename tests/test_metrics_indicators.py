@@ -151,7 +151,8 @@ def test_indicators_on_a_sinusoidal_swing():
     n = t.size
     r_veh = np.broadcast_to(veh, (n, 2, 3))
     v_ref = np.zeros((n, 3))
-    v_ref[:, 0] = 2.0 * np.exp(-t / 3.0)  # a decaying error that ends the maneuver
+    v_ref[:, 0] = 2.0 * np.exp(-t / 3.0)  # a decaying error that ends the maneuver ...
+    v_ref[t >= 12.0] = 0.0  # ... and the reference comes to rest at t = 12 s, after the error settled
     power = np.zeros((n, 2, 8))
     power[:, 0, :] = 1000.0 + 10.0 * t[:, None]  # Agent 1: 8 kW plus a ramp [W]
     power[:, 1, :] = 5e6  # Agent 2 is not counted
@@ -159,7 +160,9 @@ def test_indicators_on_a_sinusoidal_swing():
                   v_ref, shaft_power=power)
     ind = compute_indicators(res)
     t_m = ind["t_m"]
-    assert t_m == settling_time(t, error_norm(res)) and 5.0 < t_m < 30.0
+    # the error alone settles at ~8.8 s (t_m_tracking); t_m waits for the reference to arrive
+    assert ind["t_m_tracking"] == settling_time(t, error_norm(res)) and 5.0 < ind["t_m_tracking"] < 12.0
+    assert t_m == pytest.approx(12.0, abs=1e-9)
     deg = RAD2DEG
     assert ind["I_zeta"] == pytest.approx(A * deg / w * _abs_sin_integral(w * t_m), rel=1e-5)
     i_dot = A * deg * (_abs_sin_integral(w * t_m + math.pi / 2) - 1.0)  # ∫|Aω cos ωt| dt
@@ -226,3 +229,29 @@ def test_mission_t_m_from_the_generator_and_from_the_record():
     bare = _result(arr["t"], arr["r"], arr["v"], arr["rl"], np.zeros((n, 3)), arr["rr"], arr["vr"], **kwargs)
     assert abs(mission_end_time(bare) - ref.reached_times[-1]) <= 1 / FS + 1e-12
     assert compute_indicators(rec)["t_m"] == maneuver_time(rec)
+
+
+def test_t_m_waits_for_the_reference_to_arrive():
+    """A formation that tracks a moving reference perfectly has zero error all along; its
+    maneuver still ends only when the reference has arrived (quintic: at t_start + duration)."""
+    from slungload.control.reference import minimum_jerk
+    from slungload.metrics.indicators import reference_arrival_time
+    from slungload.model.geometry import trim_for
+
+    t = np.arange(0.0, 30.0 + 0.5 / FS, 1 / FS)
+    n = t.size
+    tau = np.clip((t - 5.0) / 10.0, 0.0, 1.0)
+    s = np.array([minimum_jerk(x)[0] for x in tau])
+    r_ref = REF_POINT + np.outer(15.0 * s, [1.0, 0.0, 0.0])
+    v_ref = np.zeros((n, 3))
+    v_ref[1:-1, 0] = (r_ref[2:, 0] - r_ref[:-2, 0]) * FS / 2  # exact enough; ends at rest
+    v_ref[tau >= 1.0] = 0.0
+    tr = trim_for(TC1)
+    r_veh = r_ref[:, None, :] + tr.d_bar[None, :, :]
+    v_veh = np.repeat(v_ref[:, None, :], 2, axis=1)
+    r_load = r_veh[:, 0, :] + tr.c_bar[0]
+    res = _result(t, r_veh, v_veh, r_load, v_ref, r_ref, v_ref)
+    assert reference_arrival_time(res) == pytest.approx(15.0, abs=1 / FS)
+    ind = compute_indicators(res)
+    assert ind["t_m_tracking"] == 0.0  # the error-only reading says "done at once"
+    assert ind["t_m"] == pytest.approx(15.0, abs=1 / FS)

@@ -35,6 +35,7 @@ FINISHED_KEY = "ref_finished"  # Result.extras key: ReferenceSample.finished per
 INDICATOR_UNITS = {
     "t_m": "s",
     "t_m_first_entry": "s",
+    "t_m_tracking": "s",
     "I_zeta": "deg s",
     "zeta_av": "deg",
     "I_zetadot": "deg",
@@ -302,12 +303,50 @@ def mission_end_time(result) -> float:
     return float("nan")
 
 
+def reference_arrival_time(result, rtol: float = 1e-9) -> float:
+    """First recorded time from which the reference point rests on its final value [s].
+
+    For the literal step it is the step time; for a smooth profile (quintic, PX4 S-curve) the
+    end of the profile; NaN if the reference is still moving at the end of the run.
+    """
+    t = np.asarray(result.t, dtype=float)
+    r = np.asarray(result.r_ref, dtype=float)
+    v = np.asarray(result.v_ref, dtype=float)
+    scale = 1.0 + float(np.max(np.abs(r[-1])))
+    moving = (np.linalg.norm(r - r[-1], axis=1) > rtol * scale) | (np.linalg.norm(v, axis=1) > rtol * scale)
+    idx = np.flatnonzero(moving)
+    if idx.size == 0:
+        return float(t[0])
+    if idx[-1] == t.size - 1:
+        return float("nan")
+    return float(t[idx[-1] + 1])
+
+
+def tracking_settling_time(result, threshold: float = MANEUVER_THRESHOLD) -> float:
+    """The error-only reading of t_m: first time after which |[x; z]| < threshold stays [s].
+
+    With a smooth reference this measures tracking of the *moving* reference and can end while
+    the reference is still on its way (a good tracker gives t = 0); see :func:`maneuver_time`.
+    """
+    return settling_time(result.t, error_norm(result), threshold)
+
+
 def maneuver_time(result, threshold: float = MANEUVER_THRESHOLD) -> float:
-    """t_m [s]: :func:`mission_end_time` for a waypoint mission, else :func:`settling_time`
-    of :func:`error_norm`."""
+    """t_m [s]: :func:`mission_end_time` for a waypoint mission; for a single move the first
+    recorded time, not before the reference has arrived (:func:`reference_arrival_time`), after
+    which |[x; z]| < threshold holds to the end of the run.
+
+    For the paper's literal step the arrival condition is void (the error is 15 m at the step);
+    for smooth references it keeps t_m a *maneuver* time rather than a tracking-error time.
+    """
     if is_mission(result):
         return mission_end_time(result)
-    return settling_time(result.t, error_norm(result), threshold)
+    t = np.asarray(result.t, dtype=float)
+    t_arr = reference_arrival_time(result)
+    if not math.isfinite(t_arr):
+        return float("nan")
+    err = np.where(t < t_arr - 1e-12, np.inf, error_norm(result))
+    return settling_time(t, err, threshold)
 
 
 def propulsive_energy(result, t_end: float) -> float:
@@ -338,7 +377,7 @@ def compute_indicators(result, threshold: float = MANEUVER_THRESHOLD) -> dict:
         t_first = float("nan")
     else:
         err = error_norm(result)
-        t_m = settling_time(t, err, threshold)
+        t_m = maneuver_time(result, threshold)
         t_first = first_entry_time(t, err, threshold)
     elapsed = t_m - float(t[0])
     I_zeta = trapezoid(t, zeta_deg, t_m)
@@ -347,6 +386,7 @@ def compute_indicators(result, threshold: float = MANEUVER_THRESHOLD) -> dict:
     return {
         "t_m": t_m,
         "t_m_first_entry": t_first,
+        "t_m_tracking": float("nan") if is_mission(result) else tracking_settling_time(result, threshold),
         "I_zeta": I_zeta,
         "zeta_av": I_zeta / elapsed if average_ok else float("nan"),
         "I_zetadot": I_zetadot,

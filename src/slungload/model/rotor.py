@@ -30,7 +30,10 @@ flows down through it, i.e. in climb), V_xy the edgewise speed and v the induced
   coax_upper_from_lower x (lower's v). The kernel solves each pair as one scalar fixed
   point in the lower rotor's v (Newton steps, see :func:`rotor_forces_into`), every step a
   full bracketed solve of both rotors, to COAX_TOL; the reference uses plain Gauss-Seidel
-  sweeps to a tighter tolerance. Both converge to the same consistent pair.
+  sweeps to a tighter tolerance. Both converge to the same consistent pair. With a warm
+  start the kernel first tries a joint Newton solve of the pair (:func:`_solve_pair_newton`,
+  steps to INFLOW_XTOL, accepted only inside a pure-momentum regime bracket), ~4x cheaper;
+  it falls back to the bracketed path otherwise (VRS blend, windmill branches, first call).
 * Below omega_min, T = Q = v = 0.
 
 Root bracket and regimes. The outer bracket is [-(|V| + 200), |V| + 200] m/s
@@ -96,6 +99,7 @@ BRACKET_MARGIN = 200.0  # outer bracket half-width beyond |V| [m/s], hifi-model.
 WARM_START_WIDTH = 1e-3  # warm-start half-width: delta = WARM_START_WIDTH (1 + |guess|) [m/s]
 COAX_TOL = 1e-9  # coaxial pair converged when |Phi(w) - w| <= this [m/s]; reference: 1/10 of it
 COAX_MAX_SWEEPS = 50  # Newton iterations per coaxial pair in the kernel
+PAIR_NEWTON_MAXIT = 8  # joint Newton iterations per coaxial pair before the bracketed fallback
 REFERENCE_MAX_SWEEPS = 1000  # Gauss-Seidel sweeps in the reference (it contracts slowly near folds)
 TIP_LOSS_B_MIN = 0.5  # floor on B, reached only at C_T >= 0.5 (far outside any trim) [-]
 TIP_LOSS_BLEND = 0.05  # sqrt(2 C_T) below which B uses its tangent line (C_T < 0.00125) [-]
@@ -391,6 +395,105 @@ def _inflow_sensitivity(v, U, vz, vxy2, pr):
 
 
 @njit(cache=True)
+def _momentum_residual_derivatives(v, U, vz, vxy2, pr):
+    """Glauert residual g(v) = 2 v V_m - T/(rho A) (w = 0) and its partials dg/dv, dg/dV_z.
+
+    Analytic, through the tip-loss radius B(C_T(v, V_z)) (tests hold them to central
+    differences of :func:`_residual`). Used by the coaxial-pair Newton solve.
+    """
+    s_ = vz + v
+    vm = math.sqrt(vxy2 + s_ * s_)
+    dvm = s_ / vm  # dV_m/dv = dV_m/dV_z
+    B = 1.0
+    dB_dct = 0.0
+    if pr[I_TIP_LOSS] > 0.5:
+        ct = 2.0 * v * vm / (U * U)
+        y = 2.0 * abs(ct)
+        s0 = TIP_LOSS_BLEND
+        if y >= s0 * s0:
+            sq = math.sqrt(y)
+            ds_dy = 0.5 / sq
+        else:
+            sq = 0.5 * (s0 + y / s0)
+            ds_dy = 0.5 / s0
+        nb = pr[I_N_BLADES]
+        B = 1.0 - sq / nb
+        if B > TIP_LOSS_B_MIN:
+            dB_dct = -ds_dy * (2.0 if ct >= 0.0 else -2.0) / nb
+        else:
+            B = TIP_LOSS_B_MIN
+    B2 = B * B
+    th0 = pr[I_THETA0]
+    tht = pr[I_THETA_T]
+    k = 0.5 * pr[I_SIGMA] * pr[I_LIFT_SLOPE]
+    t = k * (th0 * (B2 * B * U * U / 3.0 + B * vxy2 / 2.0) + tht * (B2 * B2 * U * U / 4.0 + B2 * vxy2 / 4.0)
+             - U * s_ * B2 / 2.0)
+    dt_dB = k * (th0 * (B2 * U * U + vxy2 / 2.0) + tht * (B2 * B * U * U + B * vxy2 / 2.0) - U * s_ * B)
+    dt_ds = -0.5 * k * U * B2  # explicit dependence of the blade thrust on V_z + v
+    dct_dv = 2.0 * (vm + v * dvm) / (U * U)
+    dct_dvz = 2.0 * v * dvm / (U * U)
+    g = 2.0 * v * vm - t
+    g_v = 2.0 * vm + 2.0 * v * dvm - dt_ds - dt_dB * dB_dct * dct_dv
+    g_z = 2.0 * v * dvm - dt_ds - dt_dB * dB_dct * dct_dvz
+    return g, g_v, g_z
+
+
+@njit(cache=True)
+def _in_momentum_regime(v, U, vz, vxy2, pr):
+    """True when v is the root Brent would return in a pure-momentum (w = 0) regime bracket.
+
+    The two regimes of :func:`_regime_bracket` whose residual is the Glauert one and holds a
+    single root: hover/climb with g(0) <= 0 (bracket [0, hi]) and descent with edgewise
+    speed (8 V_xy^2 >= V_z^2, bracket [lo, hi]). Anything else goes to the bracketed path.
+    """
+    hi = math.sqrt(vxy2 + vz * vz) + BRACKET_MARGIN
+    if vz >= 0.0:
+        return 0.0 <= v <= hi and _residual(0.0, U, vz, vxy2, 0.0, pr) <= 0.0
+    if 8.0 * vxy2 >= vz * vz:
+        return -hi <= v <= hi
+    return False
+
+
+@njit(cache=True)
+def _solve_pair_newton(U_u, vz_u0, vxy2_u, U_l, vz_l0, vxy2_l, gu, gl, k_ul, k_lu, pr):
+    """Coaxial pair by Newton on both inflow equations at once, from the warm start (gu, gl).
+
+    Unknowns (v_u, v_l); equations g_u(v_u; V_zu + k_ul v_l) = 0, g_l(v_l; V_zl + k_lu v_u) = 0
+    with the analytic 2x2 Jacobian. From the previous RK stage's solution it converges in 2-3
+    iterations, against ~4 bracketed solves per pair for the Brent/fixed-point path. It stops
+    when both steps are <= INFLOW_XTOL (quadratic convergence: the error is then far below
+    it) and is accepted only if both roots lie in a pure-momentum regime bracket
+    (:func:`_in_momentum_regime`), i.e. they are the roots the bracketed path returns; else
+    ok = False and the caller falls back to it.
+
+    Returns (v_u, v_l, V_z seen by the upper, V_z seen by the lower, ok).
+    """
+    vu = gu
+    vl = gl
+    for _ in range(PAIR_NEWTON_MAXIT):
+        vz_u = vz_u0 + k_ul * vl
+        vz_l = vz_l0 + k_lu * vu
+        f1, a11, z1 = _momentum_residual_derivatives(vu, U_u, vz_u, vxy2_u, pr)
+        f2, a22, z2 = _momentum_residual_derivatives(vl, U_l, vz_l, vxy2_l, pr)
+        a12 = z1 * k_ul
+        a21 = z2 * k_lu
+        det = a11 * a22 - a12 * a21
+        if not (a11 > 0.0 and a22 > 0.0 and det > 0.0):
+            break  # not on an increasing branch: let the bracketed path decide
+        du = (a12 * f2 - a22 * f1) / det
+        dl = (a21 * f1 - a11 * f2) / det
+        vu += du
+        vl += dl
+        if abs(du) <= INFLOW_XTOL and abs(dl) <= INFLOW_XTOL:
+            vz_u = vz_u0 + k_ul * vl
+            vz_l = vz_l0 + k_lu * vu
+            ok = (math.isfinite(vu) and math.isfinite(vl) and _in_momentum_regime(vu, U_u, vz_u, vxy2_u, pr)
+                  and _in_momentum_regime(vl, U_l, vz_l, vxy2_l, pr))
+            return vu, vl, vz_u, vz_l, ok
+    return math.nan, math.nan, vz_u0, vz_l0, False
+
+
+@njit(cache=True)
 def _rotor_loads(v, omega, vz, vxy2, rho, pr):
     """Thrust [N] and torque [N m] of one rotor at its solved induced velocity v."""
     R = pr[I_RADIUS]
@@ -487,6 +590,14 @@ def rotor_forces_into(omega, v_rel_b, rho, pr, upper, partner, vi_guess, T_out, 
         U_j = omega[j] * R
         gu = vi_guess[i]
         gl = vi_guess[j]
+        if math.isfinite(gu) and math.isfinite(gl):  # warm start: joint Newton, bracketed fallback
+            vu, vl, vz_u, vz_l, ok = _solve_pair_newton(U_i, vz_i, vxy2_i, U_j, vz_j, vxy2_j, gu, gl, k_ul, k_lu, pr)
+            if ok:
+                reg_u = _classify(vu, U_i, vz_u, vxy2_i, NORMAL, pr)
+                reg_l = _classify(vl, U_j, vz_l, vxy2_j, NORMAL, pr)
+                n_fail += _store(i, vu, reg_u, omega[i], vz_u, vxy2_i, rho, pr, T_out, Q_out, vi_out, regime_out)
+                n_fail += _store(j, vl, reg_l, omega[j], vz_l, vxy2_j, rho, pr, T_out, Q_out, vi_out, regime_out)
+                continue
         w = gl if math.isfinite(gl) else _hover_guess(U_j, vz_j, pr)
         vu = math.nan
         vl = math.nan

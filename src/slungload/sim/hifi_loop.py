@@ -39,6 +39,10 @@ from slungload.sim.views import make_exchange
 def make_cooperative_controller(sc: Scenario):
     if sc.controller == "ctc":
         return CooperativeTransportController(sc)
+    if sc.controller == "sdc":
+        from slungload.control.improved import SwingDampingController
+
+        return SwingDampingController(sc)
     return VelocityController(sc)
 
 

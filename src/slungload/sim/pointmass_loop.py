@@ -28,8 +28,8 @@ from slungload.sim.views import make_exchange
 def run_pointmass(sc: Scenario, controller=None) -> Result:
     """Fly ``sc`` on the point-mass plant with the CTC (or a given cooperative controller)."""
     wall0 = time.perf_counter()
-    if sc.controller != "ctc" and controller is None:
-        raise ValueError(f"controller = {sc.controller!r}: the point-mass loop flies the CTC only "
+    if sc.controller not in ("ctc", "sdc") and controller is None:
+        raise ValueError(f"controller = {sc.controller!r}: the point-mass loop flies the CTC and the SDC only "
                          "(the VC needs the attitude dynamics of the hi-fi plant)")
     trim = trim_for(sc)
     p = pm.pack_pointmass(sc)
@@ -38,10 +38,18 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
     rv, vv, rl, vl = pm.unpack_state(x)
     cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
     ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
-    ctrl = controller if controller is not None else CooperativeTransportController(sc)
+    link_params = sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0)
+    if controller is not None:
+        ctrl = controller
+    elif sc.controller == "sdc":
+        from slungload.control.improved import SwingDampingController
+
+        ctrl = SwingDampingController(sc, link=link_params)  # it predicts over the delay it sees
+    else:
+        ctrl = CooperativeTransportController(sc)
     ctrl.reset()
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))
-    link = make_exchange(2, sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0))
+    link = make_exchange(2, link_params)
     link.reset(rng)
 
     dt = sc.sim.dt

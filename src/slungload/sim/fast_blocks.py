@@ -1,0 +1,500 @@
+"""Compiled state updates of the discrete blocks of a run, for the compiled loops in fast_loops.
+
+Each function here is the ``@njit`` twin of one Python object's method, on packed arrays
+instead of attributes, and calls the same compiled equations that object calls:
+
+=====================================  =========================================================
+twin                                   reference (readable) implementation
+=====================================  =========================================================
+:func:`measure`                        ``model.sensors.VehicleSensors.measure``
+:func:`link_views`                     ``model.link.FormationExchange.views`` ('exchange'),
+                                       ``sim.views.UniformDelay.views`` ('uniform')
+:func:`reference_sample`               ``control.reference.Reference.sample`` (step, quintic,
+                                       px4 S-curve, waypoint missions with the hold rule)
+:func:`stack_outer`, :func:`stack_inner`  ``control.flightstack.PX4FlightStack.update_outer`` /
+                                       ``update_inner`` (the PX4 pieces of ``control.px4``)
+=====================================  =========================================================
+
+tests/test_sim_fast.py holds every twin equal to its reference, block by block and over
+whole runs. Randomness is not drawn here: the caller pre-draws the sensor noise and the
+packet-loss uniforms from the reference's own ``np.random.Generator`` streams, in the order the
+reference draws them, and passes them in.
+
+Packed layouts are named by the constants below (``SC_*`` flight-stack constants, ``SS_*``
+flight-stack state, ``RC_*`` / ``SEG_*`` / ``RS_*`` reference, ``LK_*`` link); ``fast.py``
+fills them from the Python objects, so the numbers come from one place.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slungload.control import px4
+from slungload.control.allocation import allocate_kernel
+from slungload.model.rigidbody import cross, quat_to_rotmat
+from slungload.scenario.spec import G0
+
+# --------------------------------------------------------------------------- Euler angles
+@njit(cache=True)
+def quat_to_euler(q):
+    """Twin of ``rigidbody.quat_to_euler``: (w, x, y, z) -> 3-2-1 [roll, pitch, yaw] [rad]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out = np.empty(3)
+    out[0] = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    out[1] = math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0))
+    out[2] = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return out
+
+
+@njit(cache=True)
+def euler_to_quat(roll, pitch, yaw):
+    """Twin of ``rigidbody.euler_to_quat``: 3-2-1 Euler angles [rad] -> unit quaternion."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    out = np.empty(4)
+    out[0] = cr * cp * cy + sr * sp * sy
+    out[1] = sr * cp * cy - cr * sp * sy
+    out[2] = cr * sp * cy + sr * cp * sy
+    out[3] = cr * cp * sy - sr * sp * cy
+    return out
+
+
+# --------------------------------------------------------------------------- sensors
+@njit(cache=True)
+def measure(p, v, q, omega_b, a, omega_dot_b, eta, r_sensor_b, lever_arm_correction, out):
+    """Twin of ``VehicleSensors.measure``; writes the measurement into ``out`` (16,).
+
+    eta : ndarray, shape (12,)  this call's standard normals already times the sigmas
+        (Euler 0:3, rates 3:6, position 6:9, velocity 9:12), as the reference draws them
+    out : [p (3), v (3), q (4), omega_b (3), a (3)]
+    """
+    if lever_arm_correction:
+        for k in range(3):
+            out[k] = p[k] + eta[6 + k]
+            out[3 + k] = v[k] + eta[9 + k]
+            out[13 + k] = a[k]
+    else:
+        R = quat_to_rotmat(q)
+        wr = cross(omega_b, r_sensor_b)
+        acc_b = cross(omega_dot_b, r_sensor_b) + cross(omega_b, wr)
+        for k in range(3):
+            Rr = R[k, 0] * r_sensor_b[0] + R[k, 1] * r_sensor_b[1] + R[k, 2] * r_sensor_b[2]
+            Rw = R[k, 0] * wr[0] + R[k, 1] * wr[1] + R[k, 2] * wr[2]
+            Ra = R[k, 0] * acc_b[0] + R[k, 1] * acc_b[1] + R[k, 2] * acc_b[2]
+            out[k] = (p[k] + Rr) + eta[6 + k]
+            out[3 + k] = (v[k] + Rw) + eta[9 + k]
+            out[13 + k] = a[k] + Ra
+    e = quat_to_euler(q)
+    qm = euler_to_quat(e[0] + eta[0], e[1] + eta[1], e[2] + eta[2])
+    for k in range(4):
+        out[6 + k] = qm[k]
+    for k in range(3):
+        out[10 + k] = omega_b[k] + eta[3 + k]
+
+
+M_P, M_V, M_Q, M_W, M_A, M_SIZE = 0, 3, 6, 10, 13, 16  # layout of a measurement row
+
+# --------------------------------------------------------------------------- link
+# Channels are FIFO ring buffers of (due time, send time, value). 'exchange' (nv = 2):
+# channel c = chan[j, i] carries vehicle j's (r, v) to i, in the reference's sorted (j, i)
+# order, then one load channel per receiver (nv(nv-1) + i); 'uniform': channel i carries the
+# whole snapshot [r_vehicles, v_vehicles, r_load, v_load] to vehicle i.
+LK_EXCHANGE, LK_UNIFORM = 0, 1
+TIME_TOL = 1e-9  # [s], as model.link.TIME_TOL
+LK_VAL = 18  # value slots per packet (the uniform snapshot for nv = 2: 6 + 6 + 3 + 3)
+
+
+@njit(cache=True)
+def _link_send(c, t, delay, lost, value, n, due, sent, val, head, count):
+    """DelayedLink.send: queue value (n entries) for t + delay unless lost."""
+    if lost:
+        return
+    cap = due.shape[1]
+    if count[c] >= cap:
+        raise RuntimeError("link ring buffer overflow (capacity too small for the delay)")
+    slot = (head[c] + count[c]) % cap
+    due[c, slot] = t + delay
+    sent[c, slot] = t
+    for k in range(n):
+        val[c, slot, k] = value[k]
+    count[c] += 1
+
+
+@njit(cache=True)
+def _link_receive(c, t, n, due, sent, val, head, count, held, held_sent):
+    """DelayedLink.receive: pop every packet due by t; the latest one is held."""
+    cap = due.shape[1]
+    while count[c] > 0 and due[c, head[c]] <= t + TIME_TOL:
+        h = head[c]
+        held_sent[c] = sent[c, h]
+        for k in range(n):
+            held[c, k] = val[c, h, k]
+        head[c] = (h + 1) % cap
+        count[c] -= 1
+
+
+@njit(cache=True)
+def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
+               due, sent, val, head, count, held, held_sent, view_r, view_v, view_rl, view_vl):
+    """Send this cycle's states and fill each vehicle's view (twin of the reference views()).
+
+    primed : ndarray, shape (1,)  0 before the first call (receivers then hold this call's states)
+    chan : ndarray, shape (nv, nv), int64  exchange channel of j -> i (-1 on the diagonal)
+    u_loss : ndarray, shape (n_channels,)  this call's uniforms, in the reference's draw order
+    rv, vv : (nv, 3); rl, vl : (3,)  what is sent
+    view_r, view_v : (nv, nv, 3); view_rl, view_vl : (nv, 3)  out
+    """
+    nv = rv.shape[0]
+    tmp = np.empty(LK_VAL)
+    if mode == LK_UNIFORM:
+        for i in range(3 * nv):
+            tmp[i] = rv[i // 3, i % 3]
+            tmp[3 * nv + i] = vv[i // 3, i % 3]
+        for k in range(3):
+            tmp[6 * nv + k] = rl[k]
+            tmp[6 * nv + 3 + k] = vl[k]
+        n = 6 * nv + 6
+        if primed[0] == 0.0:
+            for c in range(nv):
+                head[c] = 0
+                count[c] = 0
+                held_sent[c] = t
+                for k in range(n):
+                    held[c, k] = tmp[k]
+            primed[0] = 1.0
+        for c in range(nv):
+            _link_send(c, t, delay, u_loss[c] < loss_p, tmp, n, due, sent, val, head, count)
+            _link_receive(c, t, n, due, sent, val, head, count, held, held_sent)
+            for i in range(3 * nv):
+                view_r[c, i // 3, i % 3] = held[c, i]
+                view_v[c, i // 3, i % 3] = held[c, 3 * nv + i]
+            for k in range(3):
+                view_rl[c, k] = held[c, 6 * nv + k]
+                view_vl[c, k] = held[c, 6 * nv + 3 + k]
+        return
+    n_veh = nv * (nv - 1)
+    if primed[0] == 0.0:
+        for j in range(nv):
+            for i in range(nv):
+                if i != j:
+                    c = chan[j, i]
+                    head[c] = 0
+                    count[c] = 0
+                    held_sent[c] = t
+                    for k in range(3):
+                        held[c, k] = rv[j, k]
+                        held[c, 3 + k] = vv[j, k]
+        for i in range(nv):
+            c = n_veh + i
+            head[c] = 0
+            count[c] = 0
+            held_sent[c] = t
+            for k in range(3):
+                held[c, k] = rl[k]
+                held[c, 3 + k] = vl[k]
+        primed[0] = 1.0
+    # send: vehicle channels in sorted (j, i) order (= channel order), then the load channels
+    for j in range(nv):
+        for i in range(nv):
+            if i != j:
+                c = chan[j, i]
+                for k in range(3):
+                    tmp[k] = rv[j, k]
+                    tmp[3 + k] = vv[j, k]
+                _link_send(c, t, delay, u_loss[c] < loss_p, tmp, 6, due, sent, val, head, count)
+    for k in range(3):
+        tmp[k] = rl[k]
+        tmp[3 + k] = vl[k]
+    for i in range(nv):
+        c = n_veh + i
+        _link_send(c, t, delay, u_loss[c] < loss_p, tmp, 6, due, sent, val, head, count)
+    # receive: own state fresh, the others' and the load's as held
+    for i in range(nv):
+        for j in range(nv):
+            if j == i:
+                for k in range(3):
+                    view_r[i, j, k] = rv[j, k]
+                    view_v[i, j, k] = vv[j, k]
+            else:
+                c = chan[j, i]
+                _link_receive(c, t, 6, due, sent, val, head, count, held, held_sent)
+                for k in range(3):
+                    view_r[i, j, k] = held[c, k]
+                    view_v[i, j, k] = held[c, 3 + k]
+        c = n_veh + i
+        _link_receive(c, t, 6, due, sent, val, head, count, held, held_sent)
+        for k in range(3):
+            view_rl[i, k] = held[c, k]
+            view_vl[i, k] = held[c, 3 + k]
+
+
+# --------------------------------------------------------------------------- reference
+SEG_STEP, SEG_QUINTIC, SEG_SCURVE = 0, 1, 2
+# one row per segment the run can fly: [kind, p0 (3), p1 (3), quintic duration, S-curve distance,
+# S-curve duration, knots (4), states (4 x [s, v, a]), jerks (4), direction (3)]
+SEG_KIND, SEG_P0, SEG_P1, SEG_QDUR, SEG_DIST, SEG_SDUR = 0, 1, 4, 7, 8, 9
+SEG_KNOTS, SEG_STATES, SEG_JERKS, SEG_DIR, SEG_SIZE = 10, 14, 26, 30, 33
+# constants: mission?, t_start, waypoint radius, hold, target (0 agent 1, 1 CoG), hold tolerance
+RC_MISSION, RC_T_START, RC_RADIUS, RC_HOLD, RC_TARGET, RC_HOLD_TOL, RC_DBAR0, RC_SIZE = 0, 1, 2, 3, 4, 5, 6, 9
+# state: waypoint index, finished, hold entry time (NaN = outside), last t, segment row, t0, t_end
+RS_INDEX, RS_FINISHED, RS_T_IN, RS_T_LAST, RS_SEG, RS_T0, RS_T_END, RS_SIZE = 0, 1, 2, 3, 4, 5, 6, 7
+# output: r (3), v (3), a (3), waypoint index, finished
+RO_R, RO_V, RO_A, RO_INDEX, RO_FINISHED, RO_SIZE = 0, 3, 6, 9, 10, 11
+
+
+@njit(cache=True)
+def segment_end(segs, row, t0):
+    """t_end of segment ``row`` started at t0 (Step: t0; quintic: t0 + T; S-curve: t0 + duration)."""
+    kind = int(segs[row, SEG_KIND])
+    if kind == SEG_QUINTIC:
+        return t0 + segs[row, SEG_QDUR]
+    if kind == SEG_SCURVE:
+        return t0 + segs[row, SEG_SDUR]
+    return t0
+
+
+@njit(cache=True)
+def segment_evaluate(segs, row, t0, t_end, t, out):
+    """Twin of the ``_Segment.evaluate`` classes: r, v, a of P_r at t into out[0:9]."""
+    kind = int(segs[row, SEG_KIND])
+    s = segs[row]
+    if kind == SEG_STEP:
+        o = SEG_P1 if t >= t0 else SEG_P0
+        for k in range(3):
+            out[k] = s[o + k]
+            out[3 + k] = 0.0
+            out[6 + k] = 0.0
+        return
+    if kind == SEG_QUINTIC:
+        T = s[SEG_QDUR]
+        x = min(max((t - t0) / T, 0.0), 1.0)  # minimum_jerk, tau clamped
+        sp = x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
+        ds = 30.0 * x ** 2 * (1.0 - x) ** 2
+        d2s = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
+        for k in range(3):
+            d = s[SEG_P1 + k] - s[SEG_P0 + k]
+            out[k] = s[SEG_P0 + k] + d * sp
+            out[3 + k] = d * (ds / T)
+            out[6 + k] = d * (d2s / T ** 2)
+        return
+    # S-curve (SCurveSegment + SCurve.evaluate)
+    if t >= t_end:
+        for k in range(3):
+            out[k] = s[SEG_P1 + k]
+            out[3 + k] = 0.0
+            out[6 + k] = 0.0
+        return
+    tau = t - t0
+    T = s[SEG_SDUR]
+    mirrored = tau > 0.5 * T
+    x = min(max(T - tau if mirrored else tau, 0.0), 0.5 * T)
+    k = 0  # searchsorted(knots, x, 'right') - 1, clipped to [0, 3]
+    for m in range(4):
+        if s[SEG_KNOTS + m] <= x:
+            k = m
+    dt = x - s[SEG_KNOTS + k]
+    s0 = s[SEG_STATES + 3 * k]
+    v0 = s[SEG_STATES + 3 * k + 1]
+    a0 = s[SEG_STATES + 3 * k + 2]
+    jk = s[SEG_JERKS + k]
+    pos = s0 + v0 * dt + a0 * dt ** 2 / 2 + jk * dt ** 3 / 6
+    vel = v0 + a0 * dt + jk * dt ** 2 / 2
+    acc = a0 + jk * dt
+    if mirrored:
+        pos = s[SEG_DIST] - pos
+        acc = -acc
+    active = tau > 0.0 and tau < T
+    if tau >= T:
+        pos = s[SEG_DIST]
+    elif tau <= 0.0:
+        pos = 0.0
+    if not active:
+        vel = 0.0
+        acc = 0.0
+    for m in range(3):
+        u = s[SEG_DIR + m]
+        out[m] = s[SEG_P0 + m] + u * pos
+        out[3 + m] = u * vel
+        out[6 + m] = u * acc
+
+
+@njit(cache=True)
+def reference_sample(t, r_vehicles, r_cog, dt, rc, segs, waypoints, rs, out):
+    """Twin of ``Reference.sample`` (waypoint rule, then the active segment); fills ``out``.
+
+    rc : constants (RC_*); segs : segment rows (row 0 the first segment, row k >= 1 the move
+    from waypoint k - 1 to k); waypoints : (nw, 3); rs : state (RS_*), updated in place.
+    """
+    rs[RS_T_LAST] = t
+    if rc[RC_MISSION] > 0.5 and rs[RS_FINISHED] == 0.0 and t >= rc[RC_T_START]:
+        idx = int(rs[RS_INDEX])
+        e0 = e1 = e2 = 0.0
+        if rc[RC_TARGET] == 0.0:  # Agent 1 against its slot WP + d_bar_1
+            e0 = waypoints[idx, 0] + rc[RC_DBAR0] - r_vehicles[0, 0]
+            e1 = waypoints[idx, 1] + rc[RC_DBAR0 + 1] - r_vehicles[0, 1]
+            e2 = waypoints[idx, 2] + rc[RC_DBAR0 + 2] - r_vehicles[0, 2]
+        else:
+            e0 = waypoints[idx, 0] - r_cog[0]
+            e1 = waypoints[idx, 1] - r_cog[1]
+            e2 = waypoints[idx, 2] - r_cog[2]
+        inside = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) < rc[RC_RADIUS]
+        held = False  # HoldRule.update
+        if not inside:
+            rs[RS_T_IN] = math.nan
+        else:
+            if math.isnan(rs[RS_T_IN]):
+                rs[RS_T_IN] = t
+            held = t - rs[RS_T_IN] >= rc[RC_HOLD] - rc[RC_HOLD_TOL] * dt
+        if held and t >= rs[RS_T_END]:
+            rs[RS_T_IN] = math.nan
+            if idx == waypoints.shape[0] - 1:
+                rs[RS_FINISHED] = 1.0
+            else:
+                rs[RS_INDEX] = idx + 1
+                rs[RS_SEG] = idx + 1
+                rs[RS_T0] = t
+                rs[RS_T_END] = segment_end(segs, idx + 1, t)
+    segment_evaluate(segs, int(rs[RS_SEG]), rs[RS_T0], rs[RS_T_END], t, out)
+    out[RO_INDEX] = rs[RS_INDEX]
+    out[RO_FINISHED] = rs[RS_FINISHED]
+
+
+# --------------------------------------------------------------------------- flight stack
+# constants of one vehicle's stack (from a PX4FlightStack instance, see fast.pack_stack)
+SC_KP_POS, SC_KP_VEL, SC_KI_VEL, SC_KD_VEL = 0, 3, 6, 9
+SC_K_ATT, SC_RATE_LIM, SC_KP_RATE, SC_KI_RATE, SC_KD_RATE, SC_KFF_RATE, SC_INT_LIM = 12, 15, 18, 21, 24, 27, 30
+SC_GYRO, SC_DGYRO = 33, 38  # biquad coefficients (5 each)
+SC_TILT_MAX, SC_DT_OUTER, SC_DT_INNER, SC_ATT_EVERY, SC_ALPHA_ACC, SC_ALPHA_YAW = 43, 44, 45, 46, 47, 48
+SC_HOVER, SC_EFF_MASS, SC_THRUST_FULL, SC_OMEGA_MAX = 49, 50, 51, 52
+SC_XY_VEL_MAX, SC_Z_VEL_UP, SC_Z_VEL_DN, SC_THR_MIN, SC_THR_MAX, SC_THR_XY_MARG = 53, 54, 55, 56, 57, 58
+SC_DECOUPLE, SC_YAW_WEIGHT, SC_SIZE = 59, 60, 61
+# state of one vehicle's stack (biquad delay lines and saturation flags in their own arrays)
+SS_VEL_INT, SS_ACC_F, SS_ACC_F_SET, SS_T_OUTER = 0, 3, 6, 7  # T_OUTER / T_INNER: NaN = no update yet
+SS_THR_SP, SS_ATT_SP, SS_COLLECTIVE, SS_T_INNER = 8, 11, 15, 16
+SS_OMEGA_PREV, SS_RATE_INT, SS_YAW_TORQUE, SS_N_INNER, SS_RATE_SP, SS_SIZE = 17, 20, 23, 24, 25, 28
+_SAT_EPS = 1e-6  # as control.flightstack._SAT_EPS
+
+SP_THRUST, SP_POSITION = 0, 1  # set-point kinds: ThrustSetpoint (force, yaw) / PositionSetpoint
+
+
+@njit(cache=True)
+def _update_dt(t, t_prev, nominal):
+    """PX4FlightStack._step: the nominal period at the first update, else t - t_prev (> 0)."""
+    if math.isnan(t_prev):
+        return nominal
+    dt = t - t_prev
+    if not dt > 0.0:
+        raise ValueError("flight stack: time does not advance past the previous update")
+    return dt
+
+
+@njit(cache=True)
+def stack_outer(t, meas, kind, sp, c, s):
+    """Twin of ``PX4FlightStack.update_outer``.
+
+    kind : SP_THRUST (sp = [force (3), yaw]) or SP_POSITION (sp = [p (3), v_ff (3), a_ff (3), yaw])
+    meas : measurement row (M_*); c : constants (SC_*); s : state (SS_*), updated in place.
+    Returns False (and changes nothing) when a thrust set-point is not finite: the reference
+    raises ValueError there, and the caller does so too. The px4 kernels never write into their
+    array arguments, so slices of the packed rows are passed as they are (no copies).
+    """
+    dt = _update_dt(t, s[SS_T_OUTER], c[SC_DT_OUTER])
+    decouple = c[SC_DECOUPLE] > 0.5
+    if kind == SP_THRUST:
+        for k in range(3):
+            if not math.isfinite(sp[k]):
+                return False
+        v_sp = np.full(3, np.nan)  # PX4's acceleration-only path
+        a_ff = np.empty(3)
+        for k in range(3):
+            a_ff[k] = sp[k] / c[SC_EFF_MASS]
+        a_ff[2] += G0
+        decouple = False
+        yaw = sp[3]
+    else:
+        v_sp = px4.position_control(sp[0:3], meas[M_P:M_P + 3], sp[3:6],
+                                    c[SC_KP_POS:SC_KP_POS + 3], c[SC_XY_VEL_MAX], c[SC_Z_VEL_UP],
+                                    c[SC_Z_VEL_DN])
+        a_ff = sp[6:9].copy()
+        yaw = sp[9]
+    s[SS_T_OUTER] = t
+    if s[SS_ACC_F_SET] == 0.0:
+        for k in range(3):
+            s[SS_ACC_F + k] = meas[M_A + k]
+        s[SS_ACC_F_SET] = 1.0
+    else:
+        for k in range(3):
+            f = s[SS_ACC_F + k]
+            s[SS_ACC_F + k] = f + c[SC_ALPHA_ACC] * (meas[M_A + k] - f)
+    thr, acc_sp, new_int = px4.velocity_control(
+        v_sp, meas[M_V:M_V + 3], s[SS_ACC_F:SS_ACC_F + 3], a_ff, s[SS_VEL_INT:SS_VEL_INT + 3],
+        c[SC_KP_VEL:SC_KP_VEL + 3], c[SC_KI_VEL:SC_KI_VEL + 3], c[SC_KD_VEL:SC_KD_VEL + 3],
+        c[SC_HOVER], c[SC_TILT_MAX], c[SC_THR_MIN], c[SC_THR_MAX], c[SC_THR_XY_MARG], decouple, dt)
+    q_d, collective = px4.thrust_to_attitude(thr, yaw)
+    for k in range(3):
+        s[SS_VEL_INT + k] = new_int[k]
+        s[SS_THR_SP + k] = thr[k]
+    for k in range(4):
+        s[SS_ATT_SP + k] = q_d[k]
+    s[SS_COLLECTIVE] = collective
+    return True
+
+
+@njit(cache=True)
+def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_out):
+    """Twin of ``PX4FlightStack.update_inner``: rotor-speed commands [rad/s] into omega_out.
+
+    gyro, dgyro : (2, 3) biquad delay lines; sat_pos, sat_neg : (3,) bool allocator flags;
+    mix (n, 4), B_n (4, n) : the stack's Allocation.
+    """
+    dt = _update_dt(t, s[SS_T_INNER], c[SC_DT_INNER])
+    omega = meas[M_W:M_W + 3]
+    gc = c[SC_GYRO:SC_GYRO + 5]
+    dc = c[SC_DGYRO:SC_DGYRO + 5]
+    if math.isnan(s[SS_T_INNER]):  # seed the filters with the first sample, as PX4 does
+        px4.biquad_reset(gc, gyro, omega)
+        px4.biquad_reset(dc, dgyro, np.zeros(3))
+        for k in range(3):
+            s[SS_OMEGA_PREV + k] = omega[k]
+    s[SS_T_INNER] = t
+    omega_f = px4.biquad_step(gc, gyro, omega)
+    dw = np.empty(3)
+    for k in range(3):
+        dw[k] = (omega[k] - s[SS_OMEGA_PREV + k]) / dt
+    ang_acc = px4.biquad_step(dc, dgyro, dw)
+    for k in range(3):
+        s[SS_OMEGA_PREV + k] = omega[k]
+    n_inner = int(s[SS_N_INNER])
+    if n_inner % int(c[SC_ATT_EVERY]) == 0:
+        rate_sp = px4.attitude_control(meas[M_Q:M_Q + 4], s[SS_ATT_SP:SS_ATT_SP + 4],
+                                       c[SC_K_ATT:SC_K_ATT + 3], c[SC_YAW_WEIGHT],
+                                       c[SC_RATE_LIM:SC_RATE_LIM + 3], math.nan)
+        for k in range(3):
+            s[SS_RATE_SP + k] = rate_sp[k]
+    s[SS_N_INNER] = n_inner + 1
+    torque, new_int = px4.rate_control(omega_f, s[SS_RATE_SP:SS_RATE_SP + 3], ang_acc,
+                                       s[SS_RATE_INT:SS_RATE_INT + 3], c[SC_KP_RATE:SC_KP_RATE + 3],
+                                       c[SC_KI_RATE:SC_KI_RATE + 3], c[SC_KD_RATE:SC_KD_RATE + 3],
+                                       c[SC_KFF_RATE:SC_KFF_RATE + 3], c[SC_INT_LIM:SC_INT_LIM + 3],
+                                       sat_pos, sat_neg, dt)
+    for k in range(3):
+        s[SS_RATE_INT + k] = new_int[k]
+    yt = s[SS_YAW_TORQUE]
+    yt += c[SC_ALPHA_YAW] * (torque[2] - yt)
+    s[SS_YAW_TORQUE] = yt
+    control = np.array([torque[0], torque[1], yt, s[SS_COLLECTIVE]])
+    u = allocate_kernel(mix, control)
+    n = u.shape[0]
+    for k in range(3):  # the allocator's saturation flags, used at the next call
+        achieved = 0.0
+        for j in range(n):
+            achieved += B_n[k, j] * u[j]
+        un = control[k] - achieved
+        sat_pos[k] = un > _SAT_EPS
+        sat_neg[k] = un < -_SAT_EPS
+    om = c[SC_OMEGA_MAX]
+    for j in range(n):
+        omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))

@@ -157,7 +157,7 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
             break
         zmax = max(float(np.max(x[[hifi.vehicle_offset(i, nr) + 2 for i in range(nv)]])),
                    float(x[hifi.load_offset(nv, nr) + 2]))
-        if zmax >= -sc.atmosphere.field_elevation * 0.0 and zmax >= 0.0:
+        if zmax >= 0.0:  # the NED origin is on the ground
             reason, message = EndReason.CRASHED, f"t = {t + dt:.3f} s: a body reached the ground (z = {zmax:.2f} m)"
             break
         if progress is not None and t + dt >= next_progress:

@@ -591,6 +591,7 @@ class SimSettings:
     alpha_solver: str = "newton"  # 'lm' (paper: Levenberg-Marquardt from zero) or 'newton'
     pointmass_link: bool = False  # point-mass loop: route the controller through the delayed, lossy link
     rotor_model: str = "bemt"  # hi-fi rotors: 'bemt' (the paper's plant) or 'quadratic' (its kT/kQ control model)
+    engine: str = "auto"  # loop: 'fast' (compiled, sim/fast.py), 'reference' (Python), 'auto' (fast where supported)
     stop_at_maneuver_end: bool = False  # end the run once t_m is reached (plus stop_margin)
     stop_margin: float = 5.0  # [s]
 
@@ -602,6 +603,7 @@ class SimSettings:
         _num(self, "record_every", integer=True, positive=True)
         _choice(self, "alpha_solver", {"lm", "newton"})
         _choice(self, "rotor_model", {"bemt", "quadratic"})
+        _choice(self, "engine", {"auto", "reference", "fast"})
         _num(self, "stop_margin", nonneg=True)
         ratio = self.controller_dt / self.dt
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -1,0 +1,299 @@
+"""Compiled multi-rate loops: the hi-fi plant and the point-mass plant, one chunk of steps per call.
+
+Each kernel runs plant steps ``k0 <= k < k1`` of the loop that ``sim/hifi_loop.py`` (resp.
+``sim/pointmass_loop.py``) writes in Python, in the same order, with the same compiled physics
+(``hifi._diagnostics_kernel`` and ``hifi.step``; ``pointmass.rhs`` and ``pointmass.rk4_step``)
+and the compiled twins of the discrete blocks (:mod:`slungload.sim.fast_blocks`); the CTC
+is the same ``ctc.ctc_step_kernel`` the Python controller calls. Every state array is updated
+in place, so the caller (``sim/fast.py``) can call it chunk after chunk (pre-drawing each
+chunk's noise, reporting progress) and then build the :class:`~slungload.sim.result.Result`
+from the record arrays.
+
+Returns ``(status, k)``: ``ST_RUNNING`` when the chunk is done, otherwise why the run ended
+at step k; failure details (times, counts, the CTC errors) go to ``info`` (``IN_*``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slungload.control.ctc import ctc_step_kernel
+from slungload.model import hifi
+from slungload.model import pointmass as pm
+from slungload.model.propulsion import saturated_speed_command
+from slungload.sim.fast_blocks import (M_SIZE, RO_A, RO_FINISHED, RO_INDEX, RO_R, RO_SIZE, RO_V, SC_THRUST_FULL,
+                                       SP_POSITION, SP_THRUST, SS_THR_SP, link_views, measure, reference_sample,
+                                       stack_inner, stack_outer)
+
+ST_RUNNING, ST_TIME_UP, ST_INFLOW_DIAG, ST_ALPHA, ST_INFLOW_STEP, ST_DIVERGED, ST_CRASHED, ST_BAD_THRUST = range(8)
+# info: time of the event, a count (failed inflow solves, alpha iterations), alpha residual,
+# the vehicle, then rho (3), sigma (3) of a failed alpha solve or the offending thrust force (3)
+IN_T, IN_COUNT, IN_RESIDUAL, IN_VEHICLE, IN_VEC, IN_SIZE = 0, 1, 2, 3, 4, 10
+# loop constants (float array)
+LP_DT, LP_CTRL_DT, LP_N_STEPS, LP_CTRL_EVERY, LP_INNER_EVERY, LP_RECORD_EVERY = 0, 1, 2, 3, 4, 5
+LP_M, LP_ML, LP_MTOT, LP_COOP, LP_LEVER, LP_SBUS_MIN, LP_SBUS_MAX, LP_OMEGA_MAX = 6, 7, 8, 9, 10, 11, 12, 13
+LP_ALPHA_TOL, LP_ALPHA_MAXIT, LP_VC_AFF, LP_YAW, LP_LINK_MODE, LP_DELAY, LP_LOSS, LP_SIZE = 14, 15, 16, 17, 18, 19, 20, 21
+COOP_CTC, COOP_VC = 0, 1
+
+
+@njit(cache=True)
+def _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c, tol, maxit, ctc_w, ctc_alpha, m, ml, M, u_out, info):
+    """CooperativeTransportController.update: each vehicle's u_i from its own view (Newton α).
+
+    Returns False (info filled as AlphaSolveError needs it) when a solve does not converge.
+    """
+    nv = view_r.shape[0]
+    for i in range(nv):
+        u, alpha, ok, it, nr = ctc_step_kernel(view_r[i], view_v[i], view_rl[i], view_vl[i], ro[RO_R:RO_R + 3],
+                                               ro[RO_V:RO_V + 3], ctc_w[i], c, tol, maxit)
+        rho = np.empty(3)
+        sigma = np.empty(3)
+        for k in range(3):  # error_variables: rho = r_r - r, sigma = v_r - r_dot (16)
+            r = (m * (view_r[i, 0, k] + view_r[i, 1, k]) + ml * view_rl[i, k]) / M
+            v = (m * (view_v[i, 0, k] + view_v[i, 1, k]) + ml * view_vl[i, k]) / M
+            rho[k] = ro[RO_R + k] - r
+            sigma[k] = ro[RO_V + k] - v
+            ctc_w[i, k] = rho[k] + alpha[k]
+        if not ok:
+            info[IN_T] = t
+            info[IN_COUNT] = it
+            info[IN_RESIDUAL] = nr
+            info[IN_VEHICLE] = i
+            for k in range(3):
+                info[IN_VEC + k] = rho[k]
+                info[IN_VEC + 3 + k] = sigma[k]
+            return False
+        for k in range(3):
+            ctc_alpha[i, k] = alpha[k]
+            u_out[i, k] = u[i, k]
+    return True
+
+
+@njit(cache=True)
+def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
+               link, u_loss, ref, coop, stacks, rec, info):
+    """Plant steps k0 <= k < k1 of ``run_hifi`` (constant or no wind, CTC or VC).
+
+    lp : loop constants (LP_*); x : plant state; params : ``hifi.pack_hifi`` (its inflow warm
+    start is updated as the reference's); omega_sat : (nv, nr) held rotor-speed command;
+    wind : (nv + 1, 3) constant wind; eta : (k1 - k0, nv, 12) scaled sensor noise of this chunk;
+    u_loss : (controller steps in the chunk, channels) link uniforms;
+    link = (primed, chan, due, sent, val, head, count, held, held_sent);
+    ref = (rc, segs, waypoints, rs, ro); coop = (ctc consts, ctc_w, ctc_alpha, d_bar, thrust_cmd);
+    stacks = (stc, sts, gyro, dgyro, sat_pos, sat_neg, mix, B_n);
+    rec = record arrays and rec_n (1,) the number of rows written.
+    """
+    primed, chan, due, sent, val, head, count, held, held_sent = link
+    rc, segs, waypoints, rs, ro = ref
+    c_ctc, ctc_w, ctc_alpha, d_bar, thrust_cmd = coop
+    stc, sts, gyro, dgyro, sat_pos, sat_neg, mix, B_n = stacks
+    (rec_n, r_t, r_rv, r_vv, r_rl, r_vl, r_al, r_rr, r_vr, r_ar, r_ten, r_ucmd, r_thr, r_wp, r_q, r_w, r_om, r_pw,
+     r_alpha, r_fin, r_wind) = rec
+    dt = lp[LP_DT]
+    ctrl_dt = lp[LP_CTRL_DT]
+    n_steps = int(lp[LP_N_STEPS])
+    ctrl_every = int(lp[LP_CTRL_EVERY])
+    inner_every = int(lp[LP_INNER_EVERY])
+    record_every = int(lp[LP_RECORD_EVERY])
+    m, ml, M = lp[LP_M], lp[LP_ML], lp[LP_MTOT]
+    coop_kind = int(lp[LP_COOP])
+    lever = lp[LP_LEVER] > 0.5
+    nv, nr = int(params[hifi.P_NV]), int(params[hifi.P_NR])
+    ns = 13 + nr
+    lo = nv * ns
+    diag = np.empty((nv, hifi.N_DIAG_PER_ROTOR * nr + hifi.N_DIAG_EXTRA))
+    meas = np.empty((nv, M_SIZE))
+    mp = np.empty((nv, 3))
+    mv = np.empty((nv, 3))
+    pv = np.empty((nv, 3))
+    cog = np.empty(3)
+    view_r = np.empty((nv, nv, 3))
+    view_v = np.empty((nv, nv, 3))
+    view_rl = np.empty((nv, 3))
+    view_vl = np.empty((nv, 3))
+    u_ctc = np.empty((nv, 3))
+    sp = np.empty(10)
+    cmd = np.empty((nv, nr))
+    i_ctrl = 0
+    for k in range(k0, k1):
+        t = k * dt
+        xd, n_fail, diag = hifi._diagnostics_kernel(t, x, (omega_sat, wind), params)
+        if n_fail > 0:
+            info[IN_T] = t
+            info[IN_COUNT] = n_fail
+            return ST_INFLOW_DIAG, k
+        for i in range(nv):
+            o = i * ns
+            measure(x[o:o + 3], x[o + 3:o + 6], x[o + 6:o + 10], x[o + 10:o + 13], xd[o + 3:o + 6],
+                    xd[o + 10:o + 13], eta[k - k0, i], r_sensor_b, lever, meas[i])
+        if k % ctrl_every == 0:
+            for j in range(3):
+                s = 0.0
+                for i in range(nv):
+                    pv[i, j] = x[i * ns + j]
+                    mp[i, j] = meas[i, j]
+                    mv[i, j] = meas[i, 3 + j]
+                    s += x[i * ns + j]
+                cog[j] = (m * s + ml * x[lo + j]) / M  # (16)
+            reference_sample(t, pv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
+            link_views(t, int(lp[LP_LINK_MODE]), lp[LP_DELAY], lp[LP_LOSS], primed, chan, u_loss[i_ctrl], mp, mv,
+                       x[lo:lo + 3], x[lo + 3:lo + 6], due, sent, val, head, count, held, held_sent,
+                       view_r, view_v, view_rl, view_vl)
+            i_ctrl += 1
+            if coop_kind == COOP_CTC:
+                if not _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c_ctc, lp[LP_ALPHA_TOL],
+                                   int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, m, ml, M, u_ctc, info):
+                    return ST_ALPHA, k
+                for i in range(nv):
+                    for j in range(3):
+                        sp[j] = u_ctc[i, j]
+                    sp[3] = 0.0
+                    if not stack_outer(t, meas[i], SP_THRUST, sp, stc[i], sts[i]):
+                        info[IN_T] = t
+                        info[IN_VEHICLE] = i
+                        for j in range(3):
+                            info[IN_VEC + j] = sp[j]
+                        return ST_BAD_THRUST, k
+                    for j in range(3):
+                        thrust_cmd[i, j] = u_ctc[i, j]
+            else:
+                for i in range(nv):  # VelocityController: slot r_r + d_bar_i, feed-forward v_r (a_r)
+                    for j in range(3):
+                        sp[j] = ro[RO_R + j] + d_bar[i, j]
+                        sp[3 + j] = ro[RO_V + j]
+                        sp[6 + j] = ro[RO_A + j] if lp[LP_VC_AFF] > 0.5 else math.nan
+                    sp[9] = lp[LP_YAW]
+                    stack_outer(t, meas[i], SP_POSITION, sp, stc[i], sts[i])
+                    for j in range(3):  # thrust_force_setpoint
+                        thrust_cmd[i, j] = sts[i, SS_THR_SP + j] * stc[i, SC_THRUST_FULL]
+        if k % inner_every == 0:
+            for i in range(nv):
+                stack_inner(t, meas[i], stc[i], sts[i], gyro[i], dgyro[i], sat_pos[i], sat_neg[i], mix[i], B_n[i],
+                            cmd[i])
+            omega_sat[:, :] = saturated_speed_command(cmd, lp[LP_SBUS_MIN], lp[LP_SBUS_MAX], lp[LP_OMEGA_MAX])
+        if k % record_every == 0:
+            n = rec_n[0]
+            r_t[n] = t
+            for i in range(nv):
+                o = i * ns
+                for j in range(3):
+                    r_rv[n, i, j] = x[o + j]
+                    r_vv[n, i, j] = x[o + 3 + j]
+                    r_w[n, i, j] = x[o + 10 + j]
+                    r_ucmd[n, i, j] = thrust_cmd[i, j]
+                    r_thr[n, i, j] = diag[i, 4 * nr + j]
+                    r_alpha[n, i, j] = ctc_alpha[i, j] if coop_kind == COOP_CTC else 0.0
+                for j in range(4):
+                    r_q[n, i, j] = x[o + 6 + j]
+                for j in range(nr):
+                    r_om[n, i, j] = x[o + 13 + j]
+                    r_pw[n, i, j] = diag[i, nr + j] * x[o + 13 + j]  # shaft power Q Omega
+                r_ten[n, i] = diag[i, 4 * nr + 3]
+            for j in range(3):
+                r_rl[n, j] = x[lo + j]
+                r_vl[n, j] = x[lo + 3 + j]
+                r_al[n, j] = xd[lo + 3 + j]
+                r_rr[n, j] = ro[RO_R + j]
+                r_vr[n, j] = ro[RO_V + j]
+                r_ar[n, j] = ro[RO_A + j]
+                r_wind[n, j] = wind[nv, j]
+            r_wp[n] = ro[RO_INDEX]
+            r_fin[n] = ro[RO_FINISHED]
+            rec_n[0] = n + 1
+        if k == n_steps:
+            return ST_TIME_UP, k
+        x_new, n_fail = hifi.step(t, x, (omega_sat, wind), params, dt)
+        x[:] = x_new
+        if n_fail > 0:
+            info[IN_T] = t
+            info[IN_COUNT] = n_fail
+            return ST_INFLOW_STEP, k
+        for j in range(x.shape[0]):
+            if not math.isfinite(x[j]):
+                info[IN_T] = t + dt
+                return ST_DIVERGED, k
+        zmax = x[lo + 2]
+        for i in range(nv):
+            zmax = max(zmax, x[i * ns + 2])
+        if zmax >= 0.0:
+            info[IN_T] = t + dt
+            info[IN_RESIDUAL] = zmax
+            return ST_CRASHED, k
+    return ST_RUNNING, k1
+
+
+@njit(cache=True)
+def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
+    """Plant steps k0 <= k < k1 of ``run_pointmass`` with the CTC (true states through the link).
+
+    Arguments as :func:`hifi_chunk`; u : (2, 3) held thrust forces; rec without the attitude,
+    rotor and wind signals.
+    """
+    primed, chan, due, sent, val, head, count, held, held_sent = link
+    rc, segs, waypoints, rs, ro = ref
+    c_ctc, ctc_w, ctc_alpha, d_bar, thrust_cmd = coop
+    rec_n, r_t, r_rv, r_vv, r_rl, r_vl, r_al, r_rr, r_vr, r_ar, r_ten, r_ucmd, r_thr, r_wp, r_alpha, r_fin = rec
+    dt = lp[LP_DT]
+    ctrl_dt = lp[LP_CTRL_DT]
+    n_steps = int(lp[LP_N_STEPS])
+    ratio = int(lp[LP_CTRL_EVERY])
+    record_every = int(lp[LP_RECORD_EVERY])
+    m, ml, M = lp[LP_M], lp[LP_ML], lp[LP_MTOT]
+    rv = np.empty((2, 3))
+    vv = np.empty((2, 3))
+    cog = np.empty(3)
+    view_r = np.empty((2, 2, 3))
+    view_v = np.empty((2, 2, 3))
+    view_rl = np.empty((2, 3))
+    view_vl = np.empty((2, 3))
+    i_ctrl = 0
+    for k in range(k0, k1):
+        t = k * dt
+        for i in range(2):
+            for j in range(3):
+                rv[i, j] = x[6 * i + j]
+                vv[i, j] = x[6 * i + 3 + j]
+        if k % ratio == 0:
+            for j in range(3):
+                cog[j] = (m * (rv[0, j] + rv[1, j]) + ml * x[12 + j]) / M  # (16)
+            reference_sample(t, rv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
+            link_views(t, int(lp[LP_LINK_MODE]), lp[LP_DELAY], lp[LP_LOSS], primed, chan, u_loss[i_ctrl], rv, vv,
+                       x[12:15], x[15:18], due, sent, val, head, count, held, held_sent,
+                       view_r, view_v, view_rl, view_vl)
+            i_ctrl += 1
+            if not _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c_ctc, lp[LP_ALPHA_TOL],
+                               int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, m, ml, M, u, info):
+                return ST_ALPHA, k
+        if k % record_every == 0:
+            xd = pm.rhs(t, x, u, p)
+            ten = pm.tensions(x, p)
+            n = rec_n[0]
+            r_t[n] = t
+            for i in range(2):
+                for j in range(3):
+                    r_rv[n, i, j] = rv[i, j]
+                    r_vv[n, i, j] = vv[i, j]
+                    r_ucmd[n, i, j] = u[i, j]
+                    r_thr[n, i, j] = u[i, j]
+                    r_alpha[n, i, j] = ctc_alpha[i, j]
+                r_ten[n, i] = ten[i]
+            for j in range(3):
+                r_rl[n, j] = x[12 + j]
+                r_vl[n, j] = x[15 + j]
+                r_al[n, j] = xd[15 + j]
+                r_rr[n, j] = ro[RO_R + j]
+                r_vr[n, j] = ro[RO_V + j]
+                r_ar[n, j] = ro[RO_A + j]
+            r_wp[n] = ro[RO_INDEX]
+            r_fin[n] = ro[RO_FINISHED]
+            rec_n[0] = n + 1
+        if k == n_steps:
+            return ST_TIME_UP, k
+        x[:] = pm.rk4_step(t, x, u, p, dt)
+        for j in range(18):
+            if not math.isfinite(x[j]):
+                info[IN_T] = t + dt
+                return ST_DIVERGED, k
+    return ST_RUNNING, k1

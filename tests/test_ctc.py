@@ -42,7 +42,7 @@ def test_lm_from_zero_can_find_a_compressed_cable_root():
 
 def test_alpha_of_zero_is_zero():
     a, ok, it, nr = solve_alpha_newton(np.zeros(3), np.zeros(3), np.zeros(3), C, TOL, 50)
-    assert ok and it == 0 and np.all(a == 0)
+    assert ok and it == 0 and np.linalg.norm(a) < 1e-9  # trim rounding only
     a2, ok2, _, _ = solve_alpha_lm(np.zeros(3), np.zeros(3), C, TOL)
     assert ok2 and np.linalg.norm(a2) < 1e-9
 

@@ -177,6 +177,56 @@ def alpha_potential_kernel(alpha, rho, sigma, c):
 
 
 @njit(cache=True)
+def sym3_eig_extremes(J):
+    """Smallest and largest eigenvalue of a symmetric 3x3 matrix (Smith 1961, closed form).
+
+    Replaces LAPACK's eigvalsh in the Newton iteration (a ~1 us call per iteration); tests
+    hold it to numpy.linalg.eigvalsh.
+    """
+    p1 = J[0, 1] * J[0, 1] + J[0, 2] * J[0, 2] + J[1, 2] * J[1, 2]
+    q = (J[0, 0] + J[1, 1] + J[2, 2]) / 3.0
+    if p1 == 0.0:
+        return min(J[0, 0], min(J[1, 1], J[2, 2])), max(J[0, 0], max(J[1, 1], J[2, 2]))
+    a, b, d = J[0, 0] - q, J[1, 1] - q, J[2, 2] - q
+    p = np.sqrt((a * a + b * b + d * d + 2.0 * p1) / 6.0)
+    # r = det((J - q I) / p) / 2, clamped against rounding
+    det = (a * (b * d - J[1, 2] * J[1, 2]) - J[0, 1] * (J[0, 1] * d - J[1, 2] * J[0, 2])
+           + J[0, 2] * (J[0, 1] * J[1, 2] - b * J[0, 2]))
+    r = min(max(det / (2.0 * p * p * p), -1.0), 1.0)
+    phi = np.arccos(r) / 3.0
+    e_max = q + 2.0 * p * np.cos(phi)
+    e_min = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    return e_min, e_max
+
+
+@njit(cache=True)
+def solve3(J, rhs):
+    """x with J x = rhs for a 3x3 J: Gaussian elimination with partial pivoting (no LAPACK call)."""
+    A = J.copy()
+    x = rhs.copy()
+    for col in range(3):
+        piv = col
+        for row in range(col + 1, 3):
+            if abs(A[row, col]) > abs(A[piv, col]):
+                piv = row
+        if piv != col:
+            for k in range(3):
+                A[col, k], A[piv, k] = A[piv, k], A[col, k]
+            x[col], x[piv] = x[piv], x[col]
+        for row in range(col + 1, 3):
+            f = A[row, col] / A[col, col]
+            for k in range(col, 3):
+                A[row, k] -= f * A[col, k]
+            x[row] -= f * x[col]
+    for row in range(2, -1, -1):
+        acc = x[row]
+        for k in range(row + 1, 3):
+            acc -= A[row, k] * x[k]
+        x[row] = acc / A[row, row]
+    return x
+
+
+@njit(cache=True)
 def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
     """Newton on (38) with the analytic Jacobian, globalised by an Armijo line search on the
     potential Φ (∇Φ = r). Where the Jacobian is not positive definite (a cable in
@@ -193,10 +243,10 @@ def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
     trial = alpha.copy()
     while nr > tol and it < maxit:
         J = alpha_jacobian_kernel(alpha, rho, c)
-        ev = np.linalg.eigvalsh(J)
-        if ev[0] <= 1e-12 * ev[2]:
-            J = J + (1e-9 * ev[2] - ev[0]) * np.eye(3)
-        step = np.linalg.solve(J, -r)
+        ev_min, ev_max = sym3_eig_extremes(J)
+        if ev_min <= 1e-12 * ev_max:
+            J = J + (1e-9 * ev_max - ev_min) * np.eye(3)
+        step = solve3(J, -r)
         slope = np.sum(r * step)  # < 0: a descent direction of Φ
         t = 1.0
         for _ in range(60):
@@ -215,11 +265,12 @@ def solve_alpha_newton(rho, sigma, alpha0, c, tol, maxit):
         r = rt
         nr = nt
         it += 1
-    if nr <= tol and it > 0:
-        # one polishing step: quadratic convergence takes α to rounding, so the answer does not
-        # depend on where the iteration entered the tolerance ball (µm across the soft direction)
+    if nr <= tol:
+        # one polishing step, always: quadratic convergence takes α to rounding, so the answer
+        # does not depend on where (or whether) the iteration entered the tolerance ball (µm across
+        # the soft direction)
         J = alpha_jacobian_kernel(alpha, rho, c)
-        step = np.linalg.solve(J, -r)
+        step = solve3(J, -r)
         for k in range(3):
             trial[k] = alpha[k] + step[k]
         rt = alpha_residual_kernel(trial, rho, sigma, c)

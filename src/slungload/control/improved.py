@@ -124,20 +124,26 @@ class SDCDesign:
 
 
 # --------------------------------------------------------------------------- governor
-@njit(cache=True)
-def governor_step(state, r_r, v_r, a_r, dt, acc_max, vel_max, k_p, k_v):
-    """One step of the reference governor: (r_s, v_s, a_s) chases (r_r, v_r, a_r).
+BRAKING_FRACTION = 0.7  # the governor brakes at this fraction of acc_max: margin for its velocity lag
 
-    v_d = v_r + ê min(k_p |e|, sqrt(2 A |e|)),  e = r_r - r_s  (the braking curve of an
-    acceleration budget A, linear near the target); |v_d| <= vel_max;
-    a_s = a_r + k_v (v_d - v_s), |a_s| <= acc_max; then r_s, v_s advance by dt with a_s held.
-    A reference that starts on the governor and stays within its budgets passes unchanged
-    (e = 0, v_d = v_r, a_s = a_r); one that jumps or exceeds them is flown at the budgets.
+
+@njit(cache=True)
+def governor_step(state, r_r, dt, acc_max, vel_max, k_p, k_v):
+    """One step of the reference governor: (r_s, v_s, a_s) chases the reference position r_r.
+
+    v_d = ê min(k_p |e|, sqrt(2 A_b |e|)),  e = r_r - r_s,  A_b = BRAKING_FRACTION acc_max
+    (the braking curve of a constant deceleration A_b, linear near the target), |v_d| <= vel_max;
+    a_s = k_v (v_d - v_s), |a_s| <= acc_max; then r_s, v_s advance by dt with a_s held.
+    Only the reference's position is used: a reference faster than the budgets is flown at the
+    budgets, and feeding its velocity or acceleration forward would make the governor overshoot
+    when the reference brakes harder than acc_max (the quintic's end does). A reference slower
+    than the budgets is followed with a lag of about v_r/k_p. Near the target the governor is
+    linear, ë = -k_v (ė + k_p e): damping sqrt(k_v / (4 k_p)), 1 for k_v = 4 k_p.
 
     Parameters
     ----------
     state : ndarray, shape (9,)  [r_s, v_s, a_s], updated in place  [m, m/s, m/s^2]
-    r_r, v_r, a_r : ndarray, shape (3,)  reference sample
+    r_r : ndarray, shape (3,)  reference position [m]
     dt : float  [s]
     acc_max, vel_max : float  [m/s^2], [m/s]  (inf: no limit)
     k_p, k_v : float  [1/s]
@@ -153,17 +159,17 @@ def governor_step(state, r_r, v_r, a_r, dt, acc_max, vel_max, k_p, k_v):
     ne = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
     corr = k_p * ne
     if math.isfinite(acc_max):
-        corr = min(corr, math.sqrt(2.0 * acc_max * ne))
+        corr = min(corr, math.sqrt(2.0 * BRAKING_FRACTION * acc_max * ne))
     vd = np.empty(3)
     for k in range(3):
-        vd[k] = v_r[k] + (corr * e[k] / ne if ne > 0.0 else 0.0)
+        vd[k] = corr * e[k] / ne if ne > 0.0 else 0.0
     nv = math.sqrt(vd[0] * vd[0] + vd[1] * vd[1] + vd[2] * vd[2])
     if nv > vel_max:
         for k in range(3):
             vd[k] *= vel_max / nv
     a = np.empty(3)
     for k in range(3):
-        a[k] = a_r[k] + k_v * (vd[k] - state[3 + k])
+        a[k] = k_v * (vd[k] - state[3 + k])
     na = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
     if na > acc_max:
         for k in range(3):
@@ -294,17 +300,15 @@ class SwingDampingController:
     def update(self, t: float, views: Sequence[FormationView], ref: ReferenceSample) -> list[ThrustSetpoint]:
         g = self.design.gains
         r_r = np.ascontiguousarray(ref.r, dtype=float)
-        v_r = np.ascontiguousarray(ref.v, dtype=float)
-        a_r = np.ascontiguousarray(ref.a, dtype=float)
         if self._t_prev is None:
             dt = self.dt_nominal
-            self.gov[0:3], self.gov[3:6], self.gov[6:9] = r_r, v_r, a_r  # start on the reference
+            self.gov[0:3] = r_r  # start on the reference, at rest
         else:
             dt = float(t - self._t_prev)
             if not dt > 0.0:
                 raise ValueError(f"t = {t!r} does not advance past the previous update at {self._t_prev!r}")
         self._t_prev = float(t)
-        ref_s = governor_step(self.gov, r_r, v_r, a_r, dt, g.acc_max, g.vel_max, g.gov_k_p, g.gov_k_v)
+        ref_s = governor_step(self.gov, r_r, dt, g.acc_max, g.vel_max, g.gov_k_p, g.gov_k_v)
         self.ref_s = ref_s
         r_own = np.array([v.r_vehicles[i] for i, v in enumerate(views[:2])], dtype=float)
         v_own = np.array([v.v_vehicles[i] for i, v in enumerate(views[:2])], dtype=float)

@@ -50,6 +50,7 @@ CABLE_SHARE = 0.5  # ... and a cable-stretch mode (excluded from the damping flo
 DESIGN_SWING_DEG = 10.0  # initial swing of the tilt check [deg]
 DESIGN_OFFSET_M = 1.0  # initial formation offset of the tilt check [m]
 TILT_HORIZON_S = 30.0  # length of the tilt-check responses [s]
+TILT_SAMPLE_S = 0.01  # their sampling [s] (the fast vehicle modes peak within 0.1 s)
 BODIES = 3  # vehicle 1, vehicle 2, load
 
 
@@ -378,22 +379,24 @@ def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, plant: PlantLinearisation, ctrl:
             x[_body_slices(b).start + k] = DESIGN_OFFSET_M
         offs.append(x)
     cases["offset_1m"] = offs
-    steps = int(round(horizon / sl.dt))
+    every = max(1, int(round(TILT_SAMPLE_S / sl.dt)))
+    steps = int(round(horizon / (every * sl.dt)))
+    Phi_k = np.linalg.matrix_power(sl.Phi, every)
     u_bar = np.array(trim.u_bar)
-    # rows giving u_c from the full state: reuse the Φ construction's map by rebuilding it cheaply
     U = _command_map(sl, ctrl)
-    out = {}
-    for name, inits in cases.items():
-        peak = 0.0
-        for x in inits:
-            for _ in range(steps):
-                du = U @ x
-                for i in range(2):
-                    u = u_bar[i] + du[3 * i:3 * i + 3]
-                    cosang = (u @ u_bar[i]) / (np.linalg.norm(u) * np.linalg.norm(u_bar[i]))
-                    peak = max(peak, math.degrees(math.acos(min(1.0, max(-1.0, cosang)))))
-                x = sl.Phi @ x
-        out[name] = peak
+    names = [nm for nm, inits in cases.items() for _ in inits]
+    X0 = np.column_stack([x for inits in cases.values() for x in inits])  # (n, n_cases)
+    traj = np.empty((steps, 6, X0.shape[1]))  # u_c - ū at each sample
+    X = X0
+    for k in range(steps):
+        traj[k] = U @ X
+        X = Phi_k @ X
+    out = {nm: 0.0 for nm in cases}
+    for c, nm in enumerate(names):
+        for i in range(2):
+            u = u_bar[i] + traj[:, 3 * i:3 * i + 3, c]
+            cosang = (u @ u_bar[i]) / (np.linalg.norm(u, axis=1) * np.linalg.norm(u_bar[i]))
+            out[nm] = max(out[nm], float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))).max()))
     del plant
     return out
 

@@ -461,15 +461,16 @@ def _solve_pair_newton(U_u, vz_u0, vxy2_u, U_l, vz_l0, vxy2_l, gu, gl, k_ul, k_l
     Unknowns (v_u, v_l); equations g_u(v_u; V_zu + k_ul v_l) = 0, g_l(v_l; V_zl + k_lu v_u) = 0
     with the analytic 2x2 Jacobian. From the previous RK stage's solution it converges in 2-3
     iterations, against ~4 bracketed solves per pair for the Brent/fixed-point path. It stops
-    when both steps are <= INFLOW_XTOL (quadratic convergence: the error is then far below
-    it) and is accepted only if both roots lie in a pure-momentum regime bracket
-    (:func:`_in_momentum_regime`), i.e. they are the roots the bracketed path returns; else
-    ok = False and the caller falls back to it.
+    when both steps are <= INFLOW_XTOL, or when the last two steps show quadratic convergence
+    that puts the remaining error below INFLOW_XTOL / 10. The roots are accepted only if both
+    lie in a pure-momentum regime bracket (:func:`_in_momentum_regime`), i.e. they are the
+    roots the bracketed path returns; else ok = False and the caller falls back to it.
 
     Returns (v_u, v_l, V_z seen by the upper, V_z seen by the lower, ok).
     """
     vu = gu
     vl = gl
+    prev = math.inf  # the previous Newton step [m/s]
     for _ in range(PAIR_NEWTON_MAXIT):
         vz_u = vz_u0 + k_ul * vl
         vz_l = vz_l0 + k_lu * vu
@@ -484,12 +485,16 @@ def _solve_pair_newton(U_u, vz_u0, vxy2_u, U_l, vz_l0, vxy2_l, gu, gl, k_ul, k_l
         dl = (a21 * f1 - a11 * f2) / det
         vu += du
         vl += dl
-        if abs(du) <= INFLOW_XTOL and abs(dl) <= INFLOW_XTOL:
+        step = max(abs(du), abs(dl))
+        # converged: the step is below tolerance, or quadratic convergence (next error ~ C step^2
+        # with C ~ step / prev^2 measured from the last two steps) puts the error far below it
+        if step <= INFLOW_XTOL or (step < 1e-2 * prev and step * step * step <= 0.1 * INFLOW_XTOL * prev * prev):
             vz_u = vz_u0 + k_ul * vl
             vz_l = vz_l0 + k_lu * vu
             ok = (math.isfinite(vu) and math.isfinite(vl) and _in_momentum_regime(vu, U_u, vz_u, vxy2_u, pr)
                   and _in_momentum_regime(vl, U_l, vz_l, vxy2_l, pr))
             return vu, vl, vz_u, vz_l, ok
+        prev = step
     return math.nan, math.nan, vz_u0, vz_l0, False
 
 

@@ -1,0 +1,362 @@
+"""The compiled engine: the same runs as sim/hifi_loop.py and sim/pointmass_loop.py, ~10-50x faster.
+
+``slungload.sim.run`` dispatches here on ``sim.engine``: 'fast' (this engine, or an error
+naming what it does not support), 'reference' (the readable Python loops), 'auto' (the
+default: this engine where :func:`unsupported_reason` is None, the reference otherwise).
+
+What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass plant; the CTC
+(Newton α) and, in the hi-fi plant, the VC; step, quintic and px4 references and waypoint
+missions; sensor noise and the lever arm; the link in both modes with delay and loss; no wind
+or constant wind. Everything else (Dryden turbulence, gusts, the SDC or any controller object
+passed in, the LM α solver, ``stop_at_maneuver_end``) flies the reference loop.
+
+Same draws, same order. The reference loop draws its randomness inside the loop; here each
+chunk of steps is pre-drawn in Python from the SAME ``np.random.Generator`` streams (spawned
+from ``SeedSequence(sim.seed)`` as the reference does) in the order the reference draws them:
+12 standard normals per vehicle per plant step (each vehicle its own stream) and one uniform
+per link channel per controller step. A Generator gives the same numbers in one batch as in
+single draws, so both engines see identical noise and identical packet losses.
+
+Same numbers, to a tolerance. Both engines call the same compiled physics (hifi diagnostics
+and RK4 step, the rotor inflow solver with its warm start, the CTC kernel, the PX4 kernels)
+in the same order. They differ where the reference evaluates in numpy what the compiled
+twins evaluate in compiled code (Euler angles and quaternions through numpy's vs libm's
+trigonometry, 3x3 matrix products, the allocator's achieved-control product): last-bit
+differences, which the closed loop carries along. tests/test_sim_fast.py holds the two to
+1e-6 m on positions over a few seconds of flight (tc1/tc2, both controllers, noise, delay,
+loss); same seed, same engine: identical arrays, bit for bit.
+
+Compile cost: the kernels are cached on disk (numba ``cache=True``); the first run after an
+install or a source change compiles them (~1 min, once). See docs/performance.md for the
+cache location and why it is keyed by a hash of the package sources.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from slungload.control.ctc import CTCDesign, alpha_tolerance
+from slungload.control.flightstack import PX4FlightStack
+from slungload.control.reference import (_HOLD_TOLERANCE_FRACTION, QuinticSegment, SCurveSegment, StepSegment,
+                                         make_reference)
+from slungload.control.vc import VelocityController
+from slungload.model import hifi
+from slungload.model import pointmass as pm
+from slungload.model.geometry import initial_load_position, trim_for
+from slungload.model.sensors import VehicleSensors
+from slungload.scenario.spec import LinkParams, Scenario, ScenarioError
+from slungload.sim import fast_blocks as fb
+from slungload.sim import fast_loops as fl
+from slungload.sim.result import EndReason, Result
+
+CTC_MAXIT = 50  # CooperativeTransportController's default maxit
+HIFI_CHUNK_S = 1.0  # [s] of flight per kernel call with a progress callback (noise drawn per chunk)
+HIFI_CHUNK_QUIET_S = 10.0  # [s] without one
+POINTMASS_CHUNK_S = 1e9  # the point-mass run is one call (its only draws are the link's)
+
+
+# --------------------------------------------------------------------------- support
+def unsupported_reason(sc: Scenario, controller=None, rotor_model=None, progress=None) -> str | None:
+    """Why ``sc`` (with these ``run`` arguments) needs the reference loop, or None if it does not."""
+    if controller is not None:
+        return "a controller object was passed in (the compiled loop flies the scenario's CTC or VC)"
+    if sc.sim.stop_at_maneuver_end:
+        return "sim.stop_at_maneuver_end"
+    if sc.model == "pointmass":
+        if rotor_model is not None or progress is not None:
+            return "rotor_model/progress are hi-fi arguments"
+        if sc.controller != "ctc":
+            return f"controller = {sc.controller!r} in the point-mass plant"
+    elif sc.controller not in ("ctc", "vc"):
+        return f"controller = {sc.controller!r}"
+    if sc.controller == "ctc" and sc.sim.alpha_solver != "newton":
+        return f"sim.alpha_solver = {sc.sim.alpha_solver!r} (the compiled loop solves (38) by Newton)"
+    if sc.model == "hifi" and sc.wind.kind not in ("none", "constant"):
+        return f"wind.kind = {sc.wind.kind!r}"
+    if sc.n_vehicles != 2:
+        return f"{sc.n_vehicles} vehicles"
+    return None
+
+
+def run_fast(sc: Scenario, controller=None, rotor_model=None, progress=None) -> Result:
+    """Fly ``sc`` with the compiled loop; ScenarioError naming the feature if it is not supported."""
+    reason = unsupported_reason(sc, controller, rotor_model, progress)
+    if reason is not None:
+        raise ScenarioError("sim.engine", "fast", f"the compiled loop does not support {reason}")
+    if sc.model == "pointmass":
+        return run_pointmass_fast(sc)
+    return run_hifi_fast(sc, rotor_model=rotor_model, progress=progress)
+
+
+# --------------------------------------------------------------------------- packing
+def pack_stack(stack: PX4FlightStack) -> tuple[np.ndarray, np.ndarray]:
+    """(constants SC_*, state SS_*) of a freshly reset PX4FlightStack, from its own attributes."""
+    prm = stack.params
+    c = np.zeros(fb.SC_SIZE)
+    for off, val in ((fb.SC_KP_POS, stack._kp_pos), (fb.SC_KP_VEL, stack._kp_vel), (fb.SC_KI_VEL, stack._ki_vel),
+                     (fb.SC_KD_VEL, stack._kd_vel), (fb.SC_K_ATT, stack._k_att), (fb.SC_RATE_LIM, stack._rate_lim),
+                     (fb.SC_KP_RATE, stack._kp_rate), (fb.SC_KI_RATE, stack._ki_rate),
+                     (fb.SC_KD_RATE, stack._kd_rate), (fb.SC_KFF_RATE, stack._kff_rate),
+                     (fb.SC_INT_LIM, stack._int_lim), (fb.SC_GYRO, stack._gyro_coef),
+                     (fb.SC_DGYRO, stack._dgyro_coef)):
+        val = np.asarray(val, dtype=float)
+        c[off:off + val.size] = val
+    c[fb.SC_TILT_MAX], c[fb.SC_DT_OUTER], c[fb.SC_DT_INNER] = stack._tilt_max, stack.dt_outer, stack.dt_inner
+    c[fb.SC_ATT_EVERY], c[fb.SC_ALPHA_ACC], c[fb.SC_ALPHA_YAW] = stack._att_every, stack._alpha_acc, stack._alpha_yaw
+    c[fb.SC_HOVER], c[fb.SC_EFF_MASS] = stack.hover_thrust, stack.effective_mass
+    c[fb.SC_THRUST_FULL], c[fb.SC_OMEGA_MAX] = stack.allocation.thrust_full, stack.allocation.omega_max
+    c[fb.SC_XY_VEL_MAX], c[fb.SC_Z_VEL_UP], c[fb.SC_Z_VEL_DN] = prm.MPC_XY_VEL_MAX, prm.MPC_Z_VEL_MAX_UP, prm.MPC_Z_VEL_MAX_DN
+    c[fb.SC_THR_MIN], c[fb.SC_THR_MAX], c[fb.SC_THR_XY_MARG] = prm.MPC_THR_MIN, prm.MPC_THR_MAX, prm.MPC_THR_XY_MARG
+    c[fb.SC_DECOUPLE], c[fb.SC_YAW_WEIGHT] = prm.MPC_ACC_DECOUPLE, prm.MC_YAW_WEIGHT
+    s = np.zeros(fb.SS_SIZE)
+    s[fb.SS_VEL_INT:fb.SS_VEL_INT + 3] = stack._vel_int
+    s[fb.SS_T_OUTER] = s[fb.SS_T_INNER] = math.nan  # no update yet
+    s[fb.SS_THR_SP:fb.SS_THR_SP + 3] = stack.thrust_setpoint
+    s[fb.SS_ATT_SP:fb.SS_ATT_SP + 4] = stack.attitude_setpoint
+    s[fb.SS_COLLECTIVE] = stack.collective_thrust
+    s[fb.SS_YAW_TORQUE] = stack._yaw_torque
+    return c, s
+
+
+def _segment_row(seg) -> np.ndarray:
+    """One SEG_* row of a reference segment (its start time is kept in the state)."""
+    row = np.zeros(fb.SEG_SIZE)
+    row[fb.SEG_P0:fb.SEG_P0 + 3], row[fb.SEG_P1:fb.SEG_P1 + 3] = seg.p0, seg.p1
+    if isinstance(seg, SCurveSegment):
+        prof = seg.profile
+        row[fb.SEG_KIND] = fb.SEG_SCURVE
+        row[fb.SEG_DIST], row[fb.SEG_SDUR] = prof.distance, prof.duration
+        row[fb.SEG_KNOTS:fb.SEG_KNOTS + 4] = prof._knots
+        row[fb.SEG_STATES:fb.SEG_STATES + 12] = np.asarray(prof._states).reshape(-1)
+        row[fb.SEG_JERKS:fb.SEG_JERKS + 4] = prof._jerks
+        row[fb.SEG_DIR:fb.SEG_DIR + 3] = seg.direction
+    elif isinstance(seg, QuinticSegment):
+        row[fb.SEG_KIND], row[fb.SEG_QDUR] = fb.SEG_QUINTIC, seg.duration
+    elif isinstance(seg, StepSegment):
+        row[fb.SEG_KIND] = fb.SEG_STEP
+    else:
+        raise TypeError(f"no compiled twin for reference segment {type(seg).__name__}")
+    return row
+
+
+def pack_reference(sc: Scenario, cog0, d_bar):
+    """(rc, segs, waypoints, rs, ro) of ``make_reference(sc.reference, cog0, d_bar, sc.px4)``.
+
+    The Python Reference is built (it validates the limits) and its segments are read off it:
+    row 0 the segment it starts on, row k >= 1 the move from waypoint k - 1 to waypoint k.
+    """
+    ref = make_reference(sc.reference, cog0, d_bar, sc.px4)
+    spec = sc.reference
+    rc = np.zeros(fb.RC_SIZE)
+    rc[fb.RC_MISSION] = 1.0 if ref.mission else 0.0
+    rc[fb.RC_T_START], rc[fb.RC_RADIUS], rc[fb.RC_HOLD] = spec.t_start, spec.waypoint_radius, spec.waypoint_hold
+    rc[fb.RC_TARGET] = 0.0 if spec.waypoint_target == "agent1" else 1.0
+    rc[fb.RC_HOLD_TOL] = _HOLD_TOLERANCE_FRACTION
+    rc[fb.RC_DBAR0:fb.RC_DBAR0 + 3] = np.asarray(d_bar, float)[0]
+    wps = np.ascontiguousarray(ref.waypoints.reshape(-1, 3), dtype=float)
+    rows = [_segment_row(ref._segment)]
+    for k in range(1, wps.shape[0]):
+        rows.append(_segment_row(ref._make_segment(wps[k - 1], wps[k], 0.0)))
+    if wps.shape[0] == 0:
+        wps = np.zeros((1, 3))  # unused (not a mission); keeps the array 2-D
+    rs = np.zeros(fb.RS_SIZE)
+    rs[fb.RS_T_IN], rs[fb.RS_T_LAST] = math.nan, -math.inf
+    rs[fb.RS_SEG], rs[fb.RS_T0], rs[fb.RS_T_END] = 0, ref._segment.t0, ref._segment.t_end
+    return rc, np.ascontiguousarray(np.stack(rows)), wps, rs, np.zeros(fb.RO_SIZE)
+
+
+def pack_link(params: LinkParams, nv: int, controller_dt: float):
+    """(loop mode, n_channels, link state tuple) of the reference's views() for ``params``."""
+    mode = fb.LK_UNIFORM if params.mode == "uniform" else fb.LK_EXCHANGE
+    chan = -np.ones((nv, nv), dtype=np.int64)
+    c = 0
+    for j in range(nv):  # FormationExchange sends in sorted (j, i) order: the channel order
+        for i in range(nv):
+            if i != j:
+                chan[j, i] = c
+                c += 1
+    n_ch = nv if mode == fb.LK_UNIFORM else nv * (nv - 1) + nv
+    cap = int(math.ceil(params.delay / controller_dt + 1e-9)) + 3  # packets in flight, with room
+    state = (np.zeros(1), chan, np.zeros((n_ch, cap)), np.zeros((n_ch, cap)), np.zeros((n_ch, cap, fb.LK_VAL)),
+             np.zeros(n_ch, dtype=np.int64), np.zeros(n_ch, dtype=np.int64), np.zeros((n_ch, fb.LK_VAL)),
+             np.zeros(n_ch))
+    return mode, n_ch, state
+
+
+def _loop_constants(sc: Scenario, coop: int, link: LinkParams, tol: float, n_steps: int, ctrl_every: int,
+                    inner_every: int) -> np.ndarray:
+    lp = np.zeros(fl.LP_SIZE)
+    lp[fl.LP_DT], lp[fl.LP_CTRL_DT], lp[fl.LP_N_STEPS] = sc.sim.dt, sc.sim.controller_dt, n_steps
+    lp[fl.LP_CTRL_EVERY], lp[fl.LP_INNER_EVERY], lp[fl.LP_RECORD_EVERY] = ctrl_every, inner_every, sc.sim.record_every
+    lp[fl.LP_M], lp[fl.LP_ML], lp[fl.LP_MTOT] = sc.vehicle.mass, sc.payload.mass, sc.total_mass
+    lp[fl.LP_COOP] = coop
+    lp[fl.LP_LEVER] = 1.0 if sc.sensors.lever_arm_correction else 0.0
+    lp[fl.LP_SBUS_MIN], lp[fl.LP_SBUS_MAX], lp[fl.LP_OMEGA_MAX] = sc.motor.sbus_min, sc.motor.sbus_max, sc.motor.omega_max
+    lp[fl.LP_ALPHA_TOL], lp[fl.LP_ALPHA_MAXIT] = tol, CTC_MAXIT
+    lp[fl.LP_LINK_MODE] = fb.LK_UNIFORM if link.mode == "uniform" else fb.LK_EXCHANGE
+    lp[fl.LP_DELAY], lp[fl.LP_LOSS] = link.delay, link.loss_probability
+    return lp
+
+
+def _coop_state(sc: Scenario, trim, nv: int):
+    """(CTC consts, CTC warm start w, CTC alpha, VC slots d_bar, thrust_cmd) and the VC settings."""
+    design = CTCDesign.from_scenario(sc)
+    vc = VelocityController(sc)
+    coop = (np.ascontiguousarray(design.consts), np.zeros((nv, 3)), np.zeros((nv, 3)),
+            np.ascontiguousarray(vc.d_bar, dtype=float), np.array(trim.u_bar, dtype=float))
+    return coop, alpha_tolerance(design.consts), vc
+
+
+def _ctrl_steps(k0: int, k1: int, every: int) -> int:
+    """How many k in [k0, k1) are multiples of ``every``."""
+    return (k1 - 1) // every - (k0 - 1) // every if k1 > k0 else 0
+
+
+def _records(n: int, nv: int, nr: int | None):
+    """Record arrays (rec_n first) in the order the loop kernels unpack them."""
+    arrs = [np.zeros(1, dtype=np.int64), np.zeros(n), np.zeros((n, nv, 3)), np.zeros((n, nv, 3)), np.zeros((n, 3)),
+            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, nv)),
+            np.zeros((n, nv, 3)), np.zeros((n, nv, 3)), np.zeros(n)]
+    if nr is None:
+        return tuple(arrs + [np.zeros((n, nv, 3)), np.zeros(n)])
+    return tuple(arrs + [np.zeros((n, nv, 4)), np.zeros((n, nv, 3)), np.zeros((n, nv, nr)), np.zeros((n, nv, nr)),
+                         np.zeros((n, nv, 3)), np.zeros(n), np.zeros((n, 3))])
+
+
+_REQUIRED = ("t", "r_vehicles", "v_vehicles", "r_load", "v_load", "a_load", "r_ref", "v_ref", "a_ref", "tension",
+             "thrust_cmd", "thrust", "waypoint_index")
+
+
+def _build_result(sc, rec, hifi_plant: bool, reason: EndReason, message: str, wall0: float) -> Result:
+    """The Result ResultBuilder would build from the same rows (same keys, dtypes, extras)."""
+    n = int(rec[0][0])
+    if n == 0:  # nothing recorded: what ResultBuilder.build gives for no rows
+        data = {k: np.zeros((0,)) for k in _REQUIRED}
+        data["waypoint_index"] = data["waypoint_index"].astype(int)
+        return Result(scenario=sc, end_reason=reason, message=message, extras={},
+                      wall_time=time.perf_counter() - wall0, **data)
+    cols = [a[:n].copy() for a in rec[1:]]
+    data = dict(zip(_REQUIRED, cols[:13]))
+    data["waypoint_index"] = data["waypoint_index"].astype(int)
+    if hifi_plant:
+        data.update(quat=cols[13], omega_b=cols[14], rotor_speed=cols[15], shaft_power=cols[16])
+        extras = {"alpha": cols[17], "ref_finished": cols[18], "wind": cols[19]}
+    else:
+        extras = {"alpha": cols[13], "ref_finished": cols[14]}
+    return Result(scenario=sc, end_reason=reason, message=message, extras=extras,
+                  wall_time=time.perf_counter() - wall0, **data)
+
+
+def _end(status: int, info: np.ndarray) -> tuple[EndReason, str]:
+    """End reason and message, worded as the reference loops word them."""
+    t = info[fl.IN_T]
+    if status in (fl.ST_TIME_UP, fl.ST_RUNNING):
+        return EndReason.TIME_UP, ""
+    if status in (fl.ST_INFLOW_DIAG, fl.ST_INFLOW_STEP):
+        return EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {int(info[fl.IN_COUNT])} rotor inflow solve(s) failed"
+    if status == fl.ST_ALPHA:
+        from slungload.control.ctc import AlphaSolveError
+
+        exc = AlphaSolveError(float(info[fl.IN_RESIDUAL]), int(info[fl.IN_COUNT]), info[fl.IN_VEC:fl.IN_VEC + 6].copy())
+        return EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
+    if status == fl.ST_DIVERGED:
+        return EndReason.DIVERGED, f"t = {t:.3f} s: state is not finite"
+    if status == fl.ST_CRASHED:
+        return EndReason.CRASHED, f"t = {t:.3f} s: a body reached the ground (z = {info[fl.IN_RESIDUAL]:.2f} m)"
+    if status == fl.ST_BAD_THRUST:
+        force = info[fl.IN_VEC:fl.IN_VEC + 3].copy()
+        raise ValueError(f"ThrustSetpoint.force = {force!r}: expected 3 finite numbers [N]")
+    raise RuntimeError(f"compiled loop returned unknown status {status}")
+
+
+# --------------------------------------------------------------------------- hi-fi
+def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -> Result:
+    """Compiled twin of :func:`slungload.sim.hifi_loop.run_hifi` (same arguments but ``controller``)."""
+    wall0 = time.perf_counter()
+    reason = unsupported_reason(sc, None, rotor_model, progress)
+    if reason is not None:
+        raise ScenarioError("sim.engine", "fast", f"the compiled loop does not support {reason}")
+    trim = trim_for(sc)
+    nv = sc.n_vehicles
+    params = hifi.pack_hifi(sc, rotor_model=rotor_model or sc.sim.rotor_model)
+    nr = int(params[hifi.P_NR])
+    x = np.ascontiguousarray(hifi.initial_state(sc, trim, params), dtype=float)
+    seeds = np.random.SeedSequence(sc.sim.seed).spawn(nv + 2)  # as run_hifi: sensors..., link, wind
+    sensor_rngs = [np.random.default_rng(seeds[i]) for i in range(nv)]
+    sigmas = [VehicleSensors.for_scenario(sc).sigma for _ in range(nv)]
+    link_rng = np.random.default_rng(seeds[nv])
+    st = hifi.unpack(x, nv, nr)
+    m, ml = sc.vehicle.mass, sc.payload.mass
+    cog0 = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
+    ref = pack_reference(sc, cog0, trim.d_bar)
+    link_mode, n_ch, link = pack_link(sc.link, nv, sc.sim.controller_dt)
+    coop, tol, vc = _coop_state(sc, trim, nv)
+    stacks = [PX4FlightStack(sc, i) for i in range(nv)]
+    packed = [pack_stack(s) for s in stacks]
+    stack_arrays = (np.stack([p[0] for p in packed]), np.stack([p[1] for p in packed]), np.zeros((nv, 2, 3)),
+                    np.zeros((nv, 2, 3)), np.zeros((nv, 3), dtype=np.bool_), np.zeros((nv, 3), dtype=np.bool_),
+                    np.ascontiguousarray(np.stack([s.allocation.mix for s in stacks]), dtype=float),
+                    np.ascontiguousarray(np.stack([s.allocation.B_n for s in stacks]), dtype=float))
+
+    dt = sc.sim.dt
+    ctrl_every = int(round(sc.sim.controller_dt / dt))
+    inner_every = max(1, int(round(1.0 / (sc.px4.rate_loop_hz * dt))))
+    n_steps = int(round(sc.sim.t_final / dt))
+    lp = _loop_constants(sc, fl.COOP_CTC if sc.controller == "ctc" else fl.COOP_VC, sc.link, tol, n_steps,
+                         ctrl_every, inner_every)
+    lp[fl.LP_VC_AFF], lp[fl.LP_YAW] = (1.0 if vc.acceleration_feedforward else 0.0), vc.yaw
+    omega_sat = np.ascontiguousarray(st.rotor_speed, dtype=float).copy()
+    wind = np.tile(np.asarray(sc.wind.mean_ned, float) if sc.wind.kind == "constant" else np.zeros(3), (nv + 1, 1))
+    r_sensor_b = np.ascontiguousarray(sc.vehicle.sensor_b, dtype=float)
+    rec = _records(n_steps // sc.sim.record_every + 1, nv, nr)
+    info = np.zeros(fl.IN_SIZE)
+    chunk = max(1, int(round((HIFI_CHUNK_S if progress is not None else HIFI_CHUNK_QUIET_S) / dt)))
+    k, status = 0, fl.ST_RUNNING
+    while status == fl.ST_RUNNING:
+        k1 = min(k + chunk, n_steps + 1)
+        eta = np.ascontiguousarray(np.stack([rng.standard_normal((k1 - k, 12)) * sg
+                                             for rng, sg in zip(sensor_rngs, sigmas)], axis=1))
+        u_loss = link_rng.random((_ctrl_steps(k, k1, ctrl_every), n_ch))  # exactly the draws of [k, k1)
+        status, k = fl.hifi_chunk(k, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, link, u_loss, ref, coop,
+                                  stack_arrays, rec, info)
+        if progress is not None and status == fl.ST_RUNNING:
+            progress(k * dt)
+    end_reason, message = _end(status, info)
+    return _build_result(sc, rec, True, end_reason, message, wall0)
+
+
+# --------------------------------------------------------------------------- point mass
+def run_pointmass_fast(sc: Scenario) -> Result:
+    """Compiled twin of :func:`slungload.sim.pointmass_loop.run_pointmass` with the scenario's CTC."""
+    wall0 = time.perf_counter()
+    reason = unsupported_reason(sc)
+    if reason is not None:
+        raise ScenarioError("sim.engine", "fast", f"the compiled loop does not support {reason}")
+    trim = trim_for(sc)
+    p = pm.pack_pointmass(sc)
+    rl0 = initial_load_position(sc)
+    x = pm.pack_state(sc.initial.r_vehicles, sc.initial.v_vehicles, rl0, np.zeros(3))
+    rv, _, rl, _ = pm.unpack_state(x)
+    cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+    ref = pack_reference(sc, cog0, trim.d_bar)
+    link_params = sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0)
+    link_mode, n_ch, link = pack_link(link_params, 2, sc.sim.controller_dt)
+    rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))  # the link's stream, as run_pointmass
+    coop, tol, _ = _coop_state(sc, trim, 2)
+    dt = sc.sim.dt
+    ratio = int(round(sc.sim.controller_dt / dt))
+    n_steps = int(round(sc.sim.t_final / dt))
+    lp = _loop_constants(sc, fl.COOP_CTC, link_params, tol, n_steps, ratio, 1)
+    u = np.array(trim.u_bar, dtype=float)
+    rec = _records(n_steps // sc.sim.record_every + 1, 2, None)
+    info = np.zeros(fl.IN_SIZE)
+    chunk = max(1, int(min(POINTMASS_CHUNK_S / dt, n_steps + 1)))
+    k, status = 0, fl.ST_RUNNING
+    while status == fl.ST_RUNNING:
+        k1 = min(k + chunk, n_steps + 1)
+        u_loss = rng.random((_ctrl_steps(k, k1, ratio), n_ch))
+        status, k = fl.pointmass_chunk(k, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info)
+    end_reason, message = _end(status, info)
+    return _build_result(sc, rec, False, end_reason, message, wall0)

@@ -1,0 +1,53 @@
+"""Many runs at once: ``run_batch(scenarios, workers=None) -> list[Result]`` over a process pool.
+
+Each run is independent (its randomness comes from its own ``sim.seed``), so a batch is
+embarrassingly parallel: one scenario per task, results returned in the input order and
+identical to flying the scenarios one after the other (tests/test_sim_fast.py checks it).
+Workers load the compiled kernels from the on-disk numba cache (~1 s each); when the cache is
+cold every worker compiles them once, so warm it first (one short run) before a big batch.
+For campaigns (tables of indicators, retries, Dask) use :mod:`slungload.campaign` instead.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from typing import Iterable
+
+from slungload.sim.result import Result
+
+
+def available_cores() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _run_one(scenario) -> Result:
+    from slungload.sim import run
+
+    return run(scenario)
+
+
+def run_batch(scenarios: Iterable, workers: int | None = None) -> list[Result]:
+    """Fly every scenario with ``slungload.sim.run``; results in the order given.
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+    workers : processes to use; default one per available core; 1 flies them in this process
+    """
+    scenarios = list(scenarios)
+    if workers is None:
+        workers = available_cores()
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers = {workers!r}: must be a positive integer or None")
+    workers = min(workers, max(1, len(scenarios)))
+    if workers == 1:
+        return [_run_one(sc) for sc in scenarios]
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        return list(pool.map(_run_one, scenarios, chunksize=1))

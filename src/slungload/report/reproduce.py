@@ -533,6 +533,7 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--t-final", type=float, default=None, help="every run's length [s] (overrides --quick)")
     p.add_argument("--no-html", action="store_true", help="do not write report.html")
     p.add_argument("--no-csv", action="store_true", help="time series as Parquet only")
+    p.add_argument("--strict", action="store_true", help="exit with status 3 when any run failed")
     p.add_argument("--no-ladder", action="store_true",
                    help="skip the CTC realism ladder (6 extra TC1 runs, design model -> paper's set-up)")
     p.set_defaults(func=cmd_reproduce)
@@ -540,11 +541,12 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_reproduce(args) -> int:
-    """Exit status 0 when no run failed, 3 when some did (all are reported either way)."""
+    """Exit status 0 once the report is written: a run that fails is a finding, reported in the
+    tables and report.html. With ``--strict``, 3 when any run failed."""
     report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
                        workers=args.workers, progress=True, t_final=args.t_final,
                        write_csv=not args.no_csv, html=not args.no_html, ladder=not args.no_ladder)
     print(report.summary_text())
     if report.html is not None:
         print(f"report: {report.html}", file=sys.stderr)
-    return 3 if report.failed else 0
+    return 3 if (report.failed and args.strict) else 0

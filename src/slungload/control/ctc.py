@@ -204,6 +204,13 @@ def solve3(J, rhs):
     """x with J x = rhs for a 3x3 J: Gaussian elimination with partial pivoting (no LAPACK call)."""
     A = J.copy()
     x = rhs.copy()
+    solve3_inplace(A, x)
+    return x
+
+
+@njit(cache=True)
+def solve3_inplace(A, x):
+    """:func:`solve3` overwriting A (3, 3) with its elimination and x (3,) with the solution."""
     for col in range(3):
         piv = col
         for row in range(col + 1, 3):
@@ -223,7 +230,6 @@ def solve3(J, rhs):
         for k in range(row + 1, 3):
             acc -= A[row, k] * x[k]
         x[row] = acc / A[row, row]
-    return x
 
 
 @njit(cache=True)

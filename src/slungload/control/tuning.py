@@ -142,7 +142,7 @@ def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6
 
         design = SDCDesign.from_scenario(sc, gains)
         c = design.consts
-        ref_s = np.concatenate([r_ref, np.zeros(6)])
+        ref_s = np.concatenate([r_ref, np.zeros(9)])
 
         def law(i, x, iota=np.zeros(3)):
             rv, vv, rl, vl = _view_states(x)
@@ -168,6 +168,24 @@ def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6
             E[i, i, :, 0:3] = -design.K_i
             C[i] = 0.5 * design.M * np.eye(3)
     return LinearController(D, E, C, controller)
+
+
+def ctc_blocks_analytic(sc: Scenario, gains=None, plant: PlantLinearisation | None = None) -> LinearController:
+    """The CTC's blocks from the analytic closed-loop Jacobian of ``analysis`` (no α solves).
+
+    u enters only the vehicles' accelerations (1/m), so D_i = m (A_cl - A_plant)[v̇_i rows];
+    a test holds this equal to :func:`controller_blocks` (central differences of the kernel).
+    """
+    plant = plant_linearisation(sc) if plant is None else plant
+    A_cl = analysis.closed_loop_jacobian(analysis.closed_loop(sc, gains))
+    m = sc.vehicle.mass
+    D = np.zeros((2, BODIES, 3, 6))
+    for i in range(2):
+        rows = slice(6 * i + 3, 6 * i + 6)
+        Di = m * (A_cl[rows] - plant.A[rows])
+        for b in range(BODIES):
+            D[i, b] = Di[:, _body_slices(b)]
+    return LinearController(D, np.zeros((2, BODIES, 0, 6)), np.zeros((2, 3, 0)), "ctc")
 
 
 def continuous_loop(plant: PlantLinearisation, ctrl: LinearController) -> np.ndarray:
@@ -363,14 +381,14 @@ def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, plant: PlantLinearisation, ctrl:
     rv, _, rl, _ = pm.unpack_state(cl.x_trim)
     axis = rv[0] - rv[1]
     axis /= np.linalg.norm(axis)
-    # a rigid rotation of the load about the vehicles' line by the design swing
+    # the load turned about the vehicles' line by the design swing, to first order (a chord
+    # would also shorten the cables, which the linear model reads as a compression)
     c = rl - rv[0]
     radial = c - (c @ axis) * axis
     th = math.radians(DESIGN_SWING_DEG)
-    rot = radial * math.cos(th) + np.cross(axis, radial) * math.sin(th)
     cases = {}
     x_sw = np.zeros(n)
-    x_sw[12:15] = rot - radial
+    x_sw[12:15] = np.cross(axis, radial) * th
     cases["swing_10deg"] = [x_sw]
     offs = []
     for k in range(3):
@@ -416,11 +434,28 @@ def _command_map(sl: SampledLoop, ctrl: LinearController) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- SDC pole placement
+def px4_equivalent_gains(sc: Scenario) -> dict:
+    """The slot gains (k_p, k_d, k_i) that PX4's position P + velocity PI loops amount to.
+
+    PX4: a = K_v (K_p e - v) + I ∫(K_p e - v) dt per unit of its effective mass, which for
+    the VC's hover-thrust estimate is M/2, the SDC's scaling. As a law on the slot error e:
+    k_d = K_v, k_p = K_v K_p + I, k_i = I K_p (the velocity-D term, 0.2 on the acceleration
+    horizontally, is left out). Returns {'b': (k_p, k_d, k_i), 'z': (...)}.
+    """
+    x = sc.px4
+    kv_b, kp_b, ki_b = x.MPC_XY_VEL_P_ACC, x.MPC_XY_P, x.MPC_XY_VEL_I_ACC
+    kv_z, kp_z, ki_z = x.MPC_Z_VEL_P_ACC, x.MPC_Z_P, x.MPC_Z_VEL_I_ACC
+    return {"b": (kv_b * kp_b + ki_b, kv_b, ki_b * kp_b), "z": (kv_z * kp_z + ki_z, kv_z, ki_z * kp_z)}
+
+
+RIGID_POLES = {"b": (1.2, 0.8, 0.5), "z": (2.0, 0.9, 0.8)}  # (ω [rad/s], ζ, σ [1/s]) in the cable plane
+
+
 def place_sdc_gains(sc: Scenario, swing=(1.2, 0.7), cog=(0.6, 0.8), integral_rate: float = 0.3,
-                    base: ImprovedGains | None = None) -> ImprovedGains:
+                    rigid=None, base: ImprovedGains | None = None) -> ImprovedGains:
     """SDC gains that put the closed-loop poles of the out-of-plane subsystem where asked.
 
-    Out of the cable plane (along n), with X the CoG, ξ the load's offset from the vehicles'
+    Across the cable plane (along n), with X the CoG, ξ the load's offset from the vehicles'
     midpoint, μ = m_l/M, β = M/(2m), ω_f² = β g/h (the swing with force-free vehicles):
         Ẍ = a,   ξ̈ = -ω_f² ξ - β a,
         a = -(k_p + k_d s + k_i/s) x_p + (k_s s + k_q) ξ,   x_p = X - μ ξ.
@@ -428,14 +463,20 @@ def place_sdc_gains(sc: Scenario, swing=(1.2, 0.7), cog=(0.6, 0.8), integral_rat
         s⁵ + (k_d + β(μ k_d + k_s)) s⁴ + (ω_f² + β k_p + β k_q) s³ + (β k_i + ω_f² k_d) s²
            + ω_f² k_p s + ω_f² k_i,
     (using 1 + βμ = β), which is matched to (s² + 2ζ_s ω_s s + ω_s²)(s² + 2ζ_c ω_c s + ω_c²)(s + σ_i).
-    In the cable plane (b, z) the load follows the vehicles rigidly: s³ + k_d s² + k_p s + k_i
-    is matched to the CoG pair and σ_i. The other fields are taken from ``base`` (default
-    ``sc.sdc``).
+
+    In the cable plane (b, z) the load follows the vehicles rigidly and Ẍ = a:
+    s³ + k_d s² + k_p s + k_i, matched to (s² + 2ζω s + ω²)(s + σ) with ``rigid``: a
+    (ω, ζ, σ) for both axes or {'b': ..., 'z': ...}; default :data:`RIGID_POLES`, about as stiff
+    against disturbances as PX4's own loops (the VC) and better damped
+    (:func:`px4_equivalent_gains`: PX4's horizontal loops leave a pole at -0.2 1/s and a pair
+    at ζ 0.55); ``rigid = 'px4'`` takes PX4's equivalent gains themselves.
+    The other fields are taken from ``base`` (default ``sc.sdc``).
 
     Parameters
     ----------
-    swing, cog : (ω [rad/s], ζ [-])  the swing and CoG pole pairs
-    integral_rate : float  σ_i [1/s], the real pole of the integral
+    swing, cog : (ω [rad/s], ζ [-])  the swing and CoG pole pairs across the plane
+    integral_rate : float  σ_i [1/s], the real pole of the integral across the plane
+    rigid : None, 'px4', (ω [rad/s], ζ [-], σ [1/s]) or {'b': (ω, ζ, σ), 'z': (ω, ζ, σ)}
 
     Returns
     -------
@@ -463,8 +504,17 @@ def place_sdc_gains(sc: Scenario, swing=(1.2, 0.7), cog=(0.6, 0.8), integral_rat
     kd_n = (c2 - beta * ki_n) / wf2
     kq = (c3 - wf2 - beta * kp_n) / beta
     ks = (c4 - beta * kd_n) / beta
-    _, kd_r, kp_r, ki_r = pc
-    fields = dict(k_p=[kp_n, kp_r, kp_r], k_d=[kd_n, kd_r, kd_r], k_i=[ki_n, ki_r, ki_r],
+    rigid = RIGID_POLES if rigid is None else rigid
+    if isinstance(rigid, str):
+        if rigid != "px4":
+            raise ScenarioError("rigid", rigid, "must be 'px4', (omega, zeta, sigma) or {'b': ..., 'z': ...}")
+        eq = px4_equivalent_gains(sc)
+        (kp_b, kd_b, ki_b), (kp_z, kd_z, ki_z) = eq["b"], eq["z"]
+    else:
+        per_axis = rigid if isinstance(rigid, dict) else {"b": rigid, "z": rigid}
+        _, kd_b, kp_b, ki_b = np.polymul(pair(*per_axis["b"][:2]), [1.0, per_axis["b"][2]])
+        _, kd_z, kp_z, ki_z = np.polymul(pair(*per_axis["z"][:2]), [1.0, per_axis["z"][2]])
+    fields = dict(k_p=[kp_n, kp_b, kp_z], k_d=[kd_n, kd_b, kd_z], k_i=[ki_n, ki_b, ki_z],
                   k_swing=ks, k_swing_p=kq)
     try:
         return dataclasses.replace(base, **fields)
@@ -523,23 +573,39 @@ class Context:
         return float(d_own), float(d_load)
 
 
-def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True) -> LoopReport:
-    """Spectra (continuous and sampled) and the tilt check for one gain set."""
+def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True, tilt_loop: str = "sampled",
+             sampled: bool = True) -> LoopReport:
+    """Spectra (continuous and sampled) and the tilt check for one gain set.
+
+    ``tilt_loop``: the tilt check runs on the sampled loop ('sampled') or, for a loop that is
+    only stable without delay and lag, on the law sampled at the controller rate alone
+    ('continuous').
+    """
     sc = ctx.sc
     if controller == "sdc":
         tau_own, tau_load = ctx.prediction(gains)
         ctrl_c = controller_blocks(sc, "sdc", gains)
         ctrl_s = controller_blocks(sc, "sdc", gains, tau_own=tau_own, tau_load=tau_load)
     else:
-        ctrl_c = ctrl_s = controller_blocks(sc, "ctc", gains)
+        ctrl_c = ctrl_s = ctc_blocks_analytic(sc, gains, ctx.plant)
     cl = ctx.plant.cl
     cont = spectrum(cl, continuous_loop(ctx.plant, ctrl_c))
-    sl = sampled_loop(ctx.plant, ctrl_s, ctx.dt, ctx.delays, ctx.actuator_lag)
-    samp = spectrum(cl, sl.Phi, ctx.dt)
-    s_s = spectrum_summary(samp)
-    stable = s_s["max_real"] < 0
-    tilt = tilt_peaks(sl, cl, ctx.plant, ctrl_s) if (with_tilt and stable) else {}
-    return LoopReport(controller, gains, cont, samp, spectrum_summary(cont), s_s, tilt)
+    s_c = spectrum_summary(cont)
+    if sampled or tilt_loop == "sampled":
+        sl = sampled_loop(ctx.plant, ctrl_s, ctx.dt, ctx.delays, ctx.actuator_lag)
+        samp = spectrum(cl, sl.Phi, ctx.dt)
+        s_s = spectrum_summary(samp)
+    else:  # not asked for (a tuner working on the continuous loop)
+        samp, s_s = [], {}
+    tilt = {}
+    if with_tilt:
+        if tilt_loop == "sampled" and s_s["max_real"] < 0:
+            tilt = tilt_peaks(sl, cl, ctx.plant, ctrl_s)
+        elif tilt_loop == "continuous" and s_c["max_real"] < 0:
+            sl0 = sampled_loop(ctx.plant, ctrl_c, ctx.dt, np.zeros_like(ctx.delays), 0.0)
+            if spectrum_summary(spectrum(cl, sl0.Phi, ctx.dt))["max_real"] < 0:
+                tilt = tilt_peaks(sl0, cl, ctx.plant, ctrl_c)
+    return LoopReport(controller, gains, cont, samp, s_c, s_s, tilt)
 
 
 # --------------------------------------------------------------------------- tune
@@ -547,13 +613,18 @@ def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True) -> Lo
 class TuneSettings:
     """Constraints of :func:`tune` (see the module docstring)."""
 
-    cog_time_constant: float = 5.0  # every CoG mode decays at least at 1/this [s]
+    cog_time_constant: float = 2.0  # every CoG mode decays at least at 1/this [s]
     min_decay: float = 0.02  # every mode decays at least at this rate [1/s]
     min_damping: float = 0.5  # damping floor of the other oscillatory modes [-]
-    tilt_budget_deg: float = 10.0  # extra tilt allowed in the design cases [deg]
-    maxiter: int = 40  # differential-evolution generations
-    popsize: int = 12
+    tilt_budget_deg: float = 20.0  # extra tilt allowed in the design cases [deg]
+    maxiter: int = 30  # differential-evolution generations
+    popsize: int = 10
     seed: int = 0
+    polish: bool = True  # finish with L-BFGS-B from the best member (scipy's polish)
+    # which linearisation the objective is evaluated on: 'sampled' (delay, ZOH, actuator lag) or
+    # 'continuous'; None: 'sampled' for the SDC, 'continuous' for the CTC (its sampled loop is
+    # unstable for every gain: the cancellation term does not depend on them)
+    loop: str | None = None
 
     def __post_init__(self):
         for nm in ("cog_time_constant", "min_decay", "tilt_budget_deg"):
@@ -565,6 +636,8 @@ class TuneSettings:
         for nm in ("maxiter", "popsize"):
             if int(getattr(self, nm)) < 1:
                 raise ScenarioError(f"tune.{nm}", getattr(self, nm), "must be a positive whole number")
+        if self.loop not in (None, "sampled", "continuous"):
+            raise ScenarioError("tune.loop", self.loop, "must be 'sampled' or 'continuous'")
 
 
 @dataclass(frozen=True)
@@ -609,8 +682,9 @@ def _score(rep_s: dict, tilt: dict, st: TuneSettings) -> tuple[float, dict]:
     pen += 2.0 * max(0.0, st.min_damping - rep_s["other_damping"])
     if tilt:
         pen += 0.2 * max(0.0, max(tilt.values()) - st.tilt_budget_deg)
-    # among equally damped designs prefer the faster swing decay (a small tie-break)
-    return -(z if math.isfinite(z) else 0.0) - 0.01 * min(rep_s["swing_slowest_rate"], 2.0) + pen, met
+    # among designs damped alike prefer the one that tilts least (a tie-break worth <= 0.02 of damping)
+    effort = 0.02 * min(max(tilt.values()) / st.tilt_budget_deg, 1.0) if tilt else 0.02
+    return -(z if math.isfinite(z) else 0.0) + effort + pen, met
 
 
 # SDC search space: ω_s, ζ_s, ω_c, ζ_c, σ_i
@@ -622,11 +696,24 @@ def _sdc_from(sc, x):
 
 
 def _ctc_from(sc, x):
-    g = np.exp(np.asarray(x)).reshape(4, 3)
-    return CTCGains(k_delta=g[0], k_eps=g[1], k_rho=g[2], k_sigma=g[3], kz_scale=sc.gains.kz_scale)
+    """CTC gains from log-gains (K_δ, K_ε, K_ρ, K_σ) x (across the cable plane, in it and vertical).
+
+    The CTC's gains are diagonal in NED; the formation frame of the shipped scenarios is NED's
+    (n = x), which is checked, so 'across' is x and 'in it and vertical' is y and z.
+    """
+    from slungload.control.improved import formation_frame
+    from slungload.model.geometry import trim_for
+
+    F, _ = formation_frame(trim_for(sc))
+    if not np.allclose(np.abs(F), np.eye(3), atol=1e-9):
+        raise ScenarioError("formation.a", sc.formation.a.tolist(),
+                            "the CTC tuner needs the formation along y (its gains are diagonal in NED)")
+    g = np.exp(np.asarray(x)).reshape(4, 2)
+    vec = [[gi[0], gi[1], gi[1]] for gi in g]
+    return CTCGains(k_delta=vec[0], k_eps=vec[1], k_rho=vec[2], k_sigma=vec[3], kz_scale=sc.gains.kz_scale)
 
 
-_CTC_BOUNDS = [(math.log(1e-2), math.log(1e2))] * 12
+_CTC_BOUNDS = [(math.log(1e-2), math.log(1e2))] * 8
 
 
 def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = None,
@@ -647,21 +734,22 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
     ctx = Context.of(sc, actuator_lag)
     make = _sdc_from if controller == "sdc" else _ctc_from
     bounds = _SDC_BOUNDS if controller == "sdc" else _CTC_BOUNDS
+    loop = st.loop or ("sampled" if controller == "sdc" else "continuous")
+    key = "summary_sampled" if loop == "sampled" else "summary_continuous"
 
     def objective(x):
+        want_sampled = loop == "sampled"
         try:
             g = make(sc, x)
-            rep = evaluate(ctx, controller, g, with_tilt=False)
+            rep = evaluate(ctx, controller, g, with_tilt=False, tilt_loop=loop, sampled=want_sampled)
         except (ScenarioError, RuntimeError, np.linalg.LinAlgError):
             return 100.0
-        s = rep.summary_sampled
+        s = getattr(rep, key)
         if s["max_real"] >= 0:
             return _score(s, {}, st)[0]
-        # the tilt check costs more than the spectrum: only for designs that could win
-        rep_t = tilt_peaks(sampled_loop(ctx.plant, _blocks_for(ctx, controller, g), ctx.dt, ctx.delays,
-                                        ctx.actuator_lag), ctx.plant.cl, ctx.plant,
-                           _blocks_for(ctx, controller, g), horizon=TILT_HORIZON_S)
-        return _score(s, rep_t, st)[0]
+        # the tilt check costs more than the spectrum: only for stable designs
+        rep = evaluate(ctx, controller, g, with_tilt=True, tilt_loop=loop, sampled=want_sampled)
+        return _score(s, rep.tilt_deg, st)[0]
 
     cb = None
     if progress is not None:
@@ -672,13 +760,14 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
             progress(gen[0], float(objective(xk)))
 
     res = differential_evolution(objective, bounds, seed=st.seed, maxiter=st.maxiter, popsize=st.popsize,
-                                 tol=1e-6, polish=True, updating="immediate", callback=cb)
+                                 tol=1e-6, polish=bool(st.polish), updating="immediate", callback=cb)
     g_best = make(sc, res.x)
-    tuned = evaluate(ctx, controller, g_best)
-    _, met = _score(tuned.summary_sampled, tuned.tilt_deg, st)
+    tuned = evaluate(ctx, controller, g_best, tilt_loop=loop)
+    _, met = _score(getattr(tuned, key), tuned.tilt_deg, st)
+    met["loop"] = loop
     ref_gains = sc.sdc if controller == "sdc" else sc.gains
-    reference = evaluate(ctx, controller, ref_gains)
-    paper = reference if controller == "ctc" else evaluate(ctx, "ctc", sc.gains)
+    reference = evaluate(ctx, controller, ref_gains, tilt_loop=loop)
+    paper = reference if controller == "ctc" else evaluate(ctx, "ctc", sc.gains, tilt_loop="continuous")
     if controller == "sdc":
         params = {"swing_omega": res.x[0], "swing_zeta": res.x[1], "cog_omega": res.x[2],
                   "cog_zeta": res.x[3], "integral_rate": res.x[4]}
@@ -734,7 +823,7 @@ def cmd_tune(args) -> int:
 
     sc = load_scenario(args.scenario)
     st = TuneSettings(cog_time_constant=args.cog_time_constant, tilt_budget_deg=args.tilt_budget,
-                      maxiter=args.maxiter, seed=args.seed)
+                      maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish)
     r = tune(sc, args.controller, st)
     if args.json:
         print(json.dumps({"scenario": sc.name, **r.to_dict()}, indent=2, default=_json_default))
@@ -746,8 +835,11 @@ def cmd_tune(args) -> int:
     if r.controller == "sdc":
         print("  from the poles " + ", ".join(f"{k} = {v:.4f}" for k, v in r.parameters.items()))
     print("")
-    _print_modes("tuned, sampled loop (link delay, ZOH, actuator lag), |λ| <= 60 1/s:", r.tuned.sampled)
-    _print_modes("reference gains, sampled loop:", r.reference.sampled)
+    loop = r.constraints_met.get("loop", "sampled")
+    what = "sampled loop (link delay, ZOH, actuator lag)" if loop == "sampled" else "continuous loop (no delay)"
+    pick = (lambda rep: rep.sampled) if loop == "sampled" else (lambda rep: rep.continuous)
+    _print_modes(f"tuned, {what}, |λ| <= 60 1/s:", pick(r.tuned))
+    _print_modes(f"{'scenario' if r.controller == 'sdc' else 'paper'} gains, {what}:", pick(r.reference))
     return 0
 
 
@@ -770,7 +862,9 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
                    help="every CoG mode must decay at least this fast [s]")
     p.add_argument("--tilt-budget", type=float, default=TuneSettings.tilt_budget_deg,
                    help="extra tilt allowed after a 10° swing or a 1 m offset [deg]")
-    p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter)
+    p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter, help="differential-evolution generations")
+    p.add_argument("--popsize", type=int, default=TuneSettings.popsize)
+    p.add_argument("--no-polish", action="store_true", help="skip the final L-BFGS-B polish")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_tune)

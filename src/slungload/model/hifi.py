@@ -285,6 +285,17 @@ def step(t, x, u, p, dt):
     dispatcher as a first-class value; tests hold the two equal.
     """
     k1, n1 = rhs_flagged(t, x, u, p)
+    x_new, n_rest = step_from_k1(t, x, k1, u, p, dt)
+    return x_new, n1 + n_rest
+
+
+@njit(cache=True)
+def step_from_k1(t, x, k1, u, p, dt):
+    """Stages 2-4 and the update of :func:`step`, given its first stage k1 = rhs(t, x, u).
+
+    For a caller that already evaluated the plant at (t, x) (the compiled loop's diagnostics),
+    so the rotor inflow is not solved twice at the same point. Returns (x_new, n_fail of 2-4).
+    """
     k2, n2 = rhs_flagged(t + 0.5 * dt, x + (0.5 * dt) * k1, u, p)
     k3, n3 = rhs_flagged(t + 0.5 * dt, x + (0.5 * dt) * k2, u, p)
     k4, n4 = rhs_flagged(t + dt, x + dt * k3, u, p)
@@ -292,7 +303,7 @@ def step(t, x, u, p, dt):
     ns = 13 + int(p[P_NR])
     for i in range(int(p[P_NV])):
         normalize_quaternion_inplace(x_new, i * ns + IDX_Q)
-    return x_new, n1 + n2 + n3 + n4
+    return x_new, n2 + n3 + n4
 
 
 @njit(cache=True)

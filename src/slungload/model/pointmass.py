@@ -111,7 +111,12 @@ def tensions(x, p):
 @njit(cache=True)
 def rk4_step(t, x, u, p, dt):
     """One classical Runge–Kutta step of :func:`rhs` with u held (zero-order hold)."""
-    k1 = rhs(t, x, u, p)
+    return rk4_step_from_k1(t, x, rhs(t, x, u, p), u, p, dt)
+
+
+@njit(cache=True)
+def rk4_step_from_k1(t, x, k1, u, p, dt):
+    """:func:`rk4_step` given its first stage k1 = rhs(t, x, u, p) (a caller that has it already)."""
     k2 = rhs(t + 0.5 * dt, x + 0.5 * dt * k1, u, p)
     k3 = rhs(t + 0.5 * dt, x + 0.5 * dt * k2, u, p)
     k4 = rhs(t + dt, x + dt * k3, u, p)

@@ -394,7 +394,7 @@ def _inflow_sensitivity(v, U, vz, vxy2, pr):
     return -dg_dvz / dg_dv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _momentum_residual_derivatives(v, U, vz, vxy2, pr):
     """Glauert residual g(v) = 2 v V_m - T/(rho A) (w = 0) and its partials dg/dv, dg/dV_z.
 
@@ -438,7 +438,7 @@ def _momentum_residual_derivatives(v, U, vz, vxy2, pr):
     return g, g_v, g_z
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _in_momentum_regime(v, U, vz, vxy2, pr):
     """True when v is the root Brent would return in a pure-momentum (w = 0) regime bracket.
 
@@ -488,7 +488,8 @@ def _solve_pair_newton(U_u, vz_u0, vxy2_u, U_l, vz_l0, vxy2_l, gu, gl, k_ul, k_l
         step = max(abs(du), abs(dl))
         # converged: the step is below tolerance, or quadratic convergence (next error ~ C step^2
         # with C ~ step / prev^2 measured from the last two steps) puts the error far below it
-        if step <= INFLOW_XTOL or (step < 1e-2 * prev and step * step * step <= 0.1 * INFLOW_XTOL * prev * prev):
+        if step <= INFLOW_XTOL or (prev < math.inf and step < 1e-2 * prev
+                                   and step * step * step <= 0.1 * INFLOW_XTOL * prev * prev):
             vz_u = vz_u0 + k_ul * vl
             vz_l = vz_l0 + k_lu * vu
             ok = (math.isfinite(vu) and math.isfinite(vl) and _in_momentum_regime(vu, U_u, vz_u, vxy2_u, pr)

@@ -296,15 +296,19 @@ class ImprovedGains:
     multiplies k_p, k_d and k_i (the per-vehicle gains, as it does K_z for the CTC).
     """
 
-    k_p: Any = (0.309, 0.316, 0.316)  # slot position gain along (n, b, z) [1/s^2]
-    k_d: Any = (1.41, 1.10, 1.10)  # slot velocity gain [1/s]
-    k_i: Any = (0.0474, 0.0474, 0.0474)  # slot integral gain [1/s^3]
-    k_swing: float = 0.627  # swing-rate gain: pivot acceleration per load velocity across the plane [1/s]
-    k_swing_p: float = 0.376  # swing-position gain [1/s^2]
-    integral_limit: float = 2.0  # bound on each component of k_i * integral [m/s^2]
+    # defaults: `slungload tune tc1 --controller sdc` (across the plane, poles: swing 1.178 rad/s,
+    # ζ 0.846; CoG 0.5093 rad/s, ζ 0.8227; integral 0.5087 1/s; in the plane tuning.RIGID_POLES),
+    # docs/improved-controller.md
+    k_p: Any = (0.6257, 2.4, 6.88)  # slot position gain along (n, b, z) [1/s^2]
+    k_d: Any = (1.652, 2.42, 4.4)  # slot velocity gain [1/s]
+    k_i: Any = (0.09433, 0.72, 3.2)  # slot integral gain [1/s^3]
+    k_swing: float = 0.2963  # swing-rate gain: suspension acceleration per load velocity across the plane [1/s]
+    k_swing_p: float = 1.017  # swing-position gain [1/s^2]
+    integral_limit: float = 2.0  # bound on |integral term| (acceleration units) [m/s^2]
     lead: float = 1.0  # fraction of the quasi-static swing lead fed forward [-], 0..1
-    acc_max: float = 0.25  # reference governor: acceleration budget of the formation [m/s^2]; inf = off
-    vel_max: float = 1.5  # reference governor: speed budget [m/s]
+    acc_max: Any = (0.3, 2.0, 0.5)  # reference governor: acceleration budget along (n, b, z) [m/s^2]; inf = none
+    vel_max: Any = (2.0, 4.0, 1.0)  # reference governor: speed budget along (n, b, z) [m/s]; inf = none
+    jerk_max: Any = (1.0, 4.0, 2.0)  # reference governor: jerk budget along (n, b, z) [m/s^3]; inf = none
     gov_k_p: float = 0.8  # reference governor: position gain near the target [1/s]
     gov_k_v: float = 3.2  # reference governor: velocity gain [1/s]
     predict: bool = True  # predict the link-delayed states forward by link.delay with their velocities
@@ -321,14 +325,26 @@ class ImprovedGains:
         _num(self, "k_swing_p")
         _num(self, "integral_limit", nonneg=True)
         _num(self, "lead", nonneg=True, hi=1.0)
-        for nm in ("acc_max", "vel_max"):
+        for nm in ("acc_max", "vel_max", "jerk_max"):
             raw = getattr(self, nm)
-            if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)) \
-                    or math.isnan(float(raw)) or not float(raw) > 0:
-                raise ScenarioError(f"sdc.{nm}", raw, "must be a positive number (inf turns the limit off)")
-            _set(self, nm, float(raw))
+            try:
+                arr = np.array(raw, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"sdc.{nm}", raw, "expected 3 numbers") from None
+            if arr.size == 1:
+                arr = np.full(3, float(arr[0]))
+            if arr.size != 3 or np.any(np.isnan(arr)) or np.any(arr <= 0):
+                raise ScenarioError(f"sdc.{nm}", raw, "expected 3 positive numbers (inf: no limit on that axis)")
+            arr.setflags(write=False)
+            _set(self, nm, arr)
         _num(self, "gov_k_p", positive=True)
         _num(self, "gov_k_v", positive=True)
+        need = 0.5 * self.gov_k_v * self.acc_max
+        if np.any(self.jerk_max < need):
+            k = int(np.argmax(self.jerk_max < need))
+            raise ScenarioError("sdc.jerk_max", self.jerk_max.tolist(),
+                                f"component {k} must be at least gov_k_v acc_max / 2 = {need[k]:g} m/s^3, or the "
+                                "governor's braking limit-cycles against its jerk limit")
         if self.gov_k_v < 2.0 * self.gov_k_p:
             raise ScenarioError("sdc.gov_k_v", self.gov_k_v,
                                 f"must be at least 2 gov_k_p = {2 * self.gov_k_p:g} 1/s, or the governor "

@@ -1,8 +1,8 @@
-"""The compiled engine: the same runs as sim/hifi_loop.py and sim/pointmass_loop.py, ~10-50x faster.
+"""The compiled engine: the runs of sim/hifi_loop.py and sim/pointmass_loop.py, 10-40x faster.
 
-``slungload.sim.run`` dispatches here on ``sim.engine``: 'fast' (this engine, or an error
-naming what it does not support), 'reference' (the readable Python loops), 'auto' (the
-default: this engine where :func:`unsupported_reason` is None, the reference otherwise).
+``slungload.sim.run`` dispatches here on ``sim.engine``: 'fast' (this engine, or a
+ScenarioError naming what it does not support), 'reference' (the readable Python loops),
+'auto' (the default: this engine where :func:`unsupported_reason` is None, else the reference).
 
 What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass plant; the CTC
 (Newton α) and, in the hi-fi plant, the VC; step, quintic and px4 references and waypoint
@@ -17,18 +17,21 @@ from ``SeedSequence(sim.seed)`` as the reference does) in the order the referenc
 per link channel per controller step. A Generator gives the same numbers in one batch as in
 single draws, so both engines see identical noise and identical packet losses.
 
-Same numbers, to a tolerance. Both engines call the same compiled physics (hifi diagnostics
-and RK4 step, the rotor inflow solver with its warm start, the CTC kernel, the PX4 kernels)
-in the same order. They differ where the reference evaluates in numpy what the compiled
-twins evaluate in compiled code (Euler angles and quaternions through numpy's vs libm's
-trigonometry, 3x3 matrix products, the allocator's achieved-control product): last-bit
-differences, which the closed loop carries along. tests/test_sim_fast.py holds the two to
-1e-6 m on positions over a few seconds of flight (tc1/tc2, both controllers, noise, delay,
-loss); same seed, same engine: identical arrays, bit for bit.
+Same numbers, to a stated tolerance. Both engines evaluate the same compiled physics in the
+same order (the compiled twins repeat the Python blocks' operations). The one deliberate
+difference: the hi-fi RK4 takes its first stage from the diagnostics evaluation at the same
+point (see fast_loops), where the reference solves the rotor inflow a second time; that and
+numpy-vs-libm trigonometry in the Euler-angle noise leave last-bit differences (observed
+<= 1e-13 m, 1e-10 N over seconds of flight; the point-mass runs are identical to the bit).
+tests/test_sim_fast.py holds every recorded signal within 1e-6 (1 + max |reference|) of the
+reference on tc1/tc2, both controllers, noise, delay and loss, both link modes; same seed,
+same engine: identical arrays, bit for bit. Over a full 150 s mission the SBUS whole counts
+turn the last-bit differences into occasional one-count differences: positions then agree
+to mm and the indicators to ~1e-4 (docs/performance.md).
 
-Compile cost: the kernels are cached on disk (numba ``cache=True``); the first run after an
-install or a source change compiles them (~1 min, once). See docs/performance.md for the
-cache location and why it is keyed by a hash of the package sources.
+Compile cost: the kernels are cached on disk (numba ``cache=True``, in a directory keyed by the
+kernel sources, see sim/fast_cache.py); the first run after an install or a kernel edit
+compiles them (about a minute, once). docs/performance.md has the figures.
 """
 from __future__ import annotations
 
@@ -293,7 +296,7 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
     ref = pack_reference(sc, cog0, trim.d_bar)
     link_mode, n_ch, link = pack_link(sc.link, nv, sc.sim.controller_dt)
     coop, tol, vc = _coop_state(sc, trim, nv)
-    stacks = [PX4FlightStack(sc, i) for i in range(nv)]
+    stacks = [PX4FlightStack(sc, i, trim_force=trim.u_bar[i]) for i in range(nv)]  # its default, solved once
     packed = [pack_stack(s) for s in stacks]
     stack_arrays = (np.stack([p[0] for p in packed]), np.stack([p[1] for p in packed]), np.zeros((nv, 2, 3)),
                     np.zeros((nv, 2, 3)), np.zeros((nv, 3), dtype=np.bool_), np.zeros((nv, 3), dtype=np.bool_),

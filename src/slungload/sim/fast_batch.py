@@ -3,14 +3,17 @@
 Each run is independent (its randomness comes from its own ``sim.seed``), so a batch is
 embarrassingly parallel: one scenario per task, results returned in the input order and
 identical to flying the scenarios one after the other (tests/test_sim_fast.py checks it).
-Workers load the compiled kernels from the on-disk numba cache (~1 s each); when the cache is
-cold every worker compiles them once, so warm it first (one short run) before a big batch.
+Workers are forked from this process when it is single-threaded, so they start with the
+kernels this process has already loaded; otherwise (forkserver/spawn) each worker imports
+slungload and loads the kernels from the on-disk numba cache (~2 s per worker, compiling them
+if the cache is cold: warm it with one short run before a big batch).
 For campaigns (tables of indicators, retries, Dask) use :mod:`slungload.campaign` instead.
 """
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from typing import Iterable
 
@@ -23,6 +26,16 @@ def available_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def start_method() -> str:
+    """'fork' when this process has a single thread (workers inherit the loaded kernels: no
+    import, no cache load, ~2 s saved per worker), else 'forkserver' (never fork a threaded
+    process), else 'spawn'."""
+    methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
 
 
 def _run_one(scenario) -> Result:
@@ -47,7 +60,6 @@ def run_batch(scenarios: Iterable, workers: int | None = None) -> list[Result]:
     workers = min(workers, max(1, len(scenarios)))
     if workers == 1:
         return [_run_one(sc) for sc in scenarios]
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    ctx = multiprocessing.get_context(start_method())
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         return list(pool.map(_run_one, scenarios, chunksize=1))

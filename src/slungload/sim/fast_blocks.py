@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from slungload.control import px4
-from slungload.control.allocation import allocate_kernel
+from slungload.control.allocation import desaturate
 from slungload.model.rigidbody import cross, quat_to_rotmat
 from slungload.scenario.spec import G0
 
@@ -107,7 +107,7 @@ TIME_TOL = 1e-9  # [s], as model.link.TIME_TOL
 LK_VAL = 18  # value slots per packet (the uniform snapshot for nv = 2: 6 + 6 + 3 + 3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _link_send(c, t, delay, lost, value, n, due, sent, val, head, count):
     """DelayedLink.send: queue value (n entries) for t + delay unless lost."""
     if lost:
@@ -115,7 +115,9 @@ def _link_send(c, t, delay, lost, value, n, due, sent, val, head, count):
     cap = due.shape[1]
     if count[c] >= cap:
         raise RuntimeError("link ring buffer overflow (capacity too small for the delay)")
-    slot = (head[c] + count[c]) % cap
+    slot = head[c] + count[c]
+    if slot >= cap:  # wrap without '%': numba's Python-semantics modulo made this 20x slower
+        slot -= cap
     due[c, slot] = t + delay
     sent[c, slot] = t
     for k in range(n):
@@ -123,7 +125,7 @@ def _link_send(c, t, delay, lost, value, n, due, sent, val, head, count):
     count[c] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _link_receive(c, t, n, due, sent, val, head, count, held, held_sent):
     """DelayedLink.receive: pop every packet due by t; the latest one is held."""
     cap = due.shape[1]
@@ -132,7 +134,7 @@ def _link_receive(c, t, n, due, sent, val, head, count, held, held_sent):
         held_sent[c] = sent[c, h]
         for k in range(n):
             held[c, k] = val[c, h, k]
-        head[c] = (h + 1) % cap
+        head[c] = 0 if h + 1 == cap else h + 1
         count[c] -= 1
 
 
@@ -443,6 +445,89 @@ def stack_outer(t, meas, kind, sp, c, s):
     return True
 
 
+# Allocation-free twins of px4.attitude_control and allocation.allocate_kernel: the same
+# operations in the same order on scalars (~20 quaternion temporaries fewer per call); tests
+# compare them with array_equal.
+@njit(cache=True, inline="always")
+def _qmul(p0, p1, p2, p3, q0, q1, q2, q3):
+    """rigidbody.quat_multiply on scalars."""
+    return (p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+            p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
+            p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1,
+            p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0)
+
+
+@njit(cache=True, inline="always")
+def _qcanon(q0, q1, q2, q3):
+    """px4.quat_canonical on scalars."""
+    for v in (q0, q1, q2, q3):
+        if v > 0.0:
+            return q0, q1, q2, q3
+        if v < 0.0:
+            return -q0, -q1, -q2, -q3
+    return q0, q1, q2, q3
+
+
+@njit(cache=True)
+def attitude_control_into(q, q_d, gain, yaw_weight, rate_limit, out):
+    """px4.attitude_control (no yaw-rate feed-forward) into out (3,)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    s0, s1, s2 = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)  # quat_dcm_z
+    w, x, y, z = q_d[0], q_d[1], q_d[2], q_d[3]
+    d0, d1, d2 = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)
+    # quat_shortest_arc(e_z, e_z_d)
+    c0 = s1 * d2 - s2 * d1
+    c1 = s2 * d0 - s0 * d2
+    c2 = s0 * d1 - s1 * d0
+    dt = s0 * d0 + s1 * d1 + s2 * d2
+    if math.sqrt(c0 ** 2 + c1 ** 2 + c2 ** 2) < 1e-5 and dt < 0.0:
+        a0, a1, a2 = abs(s0), abs(s1), abs(s2)
+        if a0 < a1:
+            ax = (1.0, 0.0, 0.0) if a0 < a2 else (0.0, 0.0, 1.0)
+        else:
+            ax = (0.0, 1.0, 0.0) if a1 < a2 else (0.0, 0.0, 1.0)
+        c0 = s1 * ax[2] - s2 * ax[1]
+        c1 = s2 * ax[0] - s0 * ax[2]
+        c2 = s0 * ax[1] - s1 * ax[0]
+        r0 = 0.0
+    else:
+        r0 = dt + math.sqrt((s0 ** 2 + s1 ** 2 + s2 ** 2) * (d0 ** 2 + d1 ** 2 + d2 ** 2))
+    nq = math.sqrt(r0 ** 2 + c0 ** 2 + c1 ** 2 + c2 ** 2)
+    r0, r1, r2, r3 = r0 / nq, c0 / nq, c1 / nq, c2 / nq
+    if abs(r1) > 1.0 - 1e-5 or abs(r2) > 1.0 - 1e-5:
+        r0, r1, r2, r3 = q_d[0], q_d[1], q_d[2], q_d[3]  # thrust axes opposite: full attitude control
+    else:
+        r0, r1, r2, r3 = _qmul(r0, r1, r2, r3, q[0], q[1], q[2], q[3])
+    m0, m1, m2, m3 = _qmul(r0, -r1, -r2, -r3, q_d[0], q_d[1], q_d[2], q_d[3])
+    m0, m1, m2, m3 = _qcanon(m0, m1, m2, m3)
+    wc = min(max(m0, -1.0), 1.0)
+    zc = min(max(m3, -1.0), 1.0)
+    y0, y3 = math.cos(yaw_weight * math.acos(wc)), math.sin(yaw_weight * math.asin(zc))
+    e0, e1, e2, e3 = _qmul(r0, r1, r2, r3, y0, 0.0, 0.0, y3)
+    e0, e1, e2, e3 = _qmul(q[0], -q[1], -q[2], -q[3], e0, e1, e2, e3)
+    e0, e1, e2, e3 = _qcanon(e0, e1, e2, e3)
+    out[0] = min(max(2.0 * e1 * gain[0], -rate_limit[0]), rate_limit[0])
+    out[1] = min(max(2.0 * e2 * gain[1], -rate_limit[1]), rate_limit[1])
+    out[2] = min(max(2.0 * e3 * gain[2], -rate_limit[2]), rate_limit[2])
+
+
+@njit(cache=True)
+def allocate_into(mix, control_n, u):
+    """allocation.allocate_kernel into u (n,), desaturating along column views (no copies)."""
+    n = mix.shape[0]
+    for j in range(n):
+        u[j] = mix[j, 0] * control_n[0] + mix[j, 1] * control_n[1] + mix[j, 3] * control_n[3]
+    desaturate(u, mix[:, 3], 0.0, 1.0, True)  # only reduce thrust
+    desaturate(u, mix[:, 0], 0.0, 1.0, False)  # then give up roll ...
+    desaturate(u, mix[:, 1], 0.0, 1.0, False)  # ... and pitch
+    for j in range(n):  # yaw last, on what is left
+        u[j] += mix[j, 2] * control_n[2]
+    desaturate(u, mix[:, 2], 0.0, 1.15, False)
+    desaturate(u, mix[:, 3], 0.0, 1.0, True)
+    for j in range(n):
+        u[j] = min(max(u[j], 0.0), 1.0)
+
+
 @njit(cache=True)
 def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_out):
     """Twin of ``PX4FlightStack.update_inner``: rotor-speed commands [rad/s] into omega_out.
@@ -469,11 +554,8 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_ou
         s[SS_OMEGA_PREV + k] = omega[k]
     n_inner = int(s[SS_N_INNER])
     if n_inner % int(c[SC_ATT_EVERY]) == 0:
-        rate_sp = px4.attitude_control(meas[M_Q:M_Q + 4], s[SS_ATT_SP:SS_ATT_SP + 4],
-                                       c[SC_K_ATT:SC_K_ATT + 3], c[SC_YAW_WEIGHT],
-                                       c[SC_RATE_LIM:SC_RATE_LIM + 3], math.nan)
-        for k in range(3):
-            s[SS_RATE_SP + k] = rate_sp[k]
+        attitude_control_into(meas[M_Q:M_Q + 4], s[SS_ATT_SP:SS_ATT_SP + 4], c[SC_K_ATT:SC_K_ATT + 3],
+                              c[SC_YAW_WEIGHT], c[SC_RATE_LIM:SC_RATE_LIM + 3], s[SS_RATE_SP:SS_RATE_SP + 3])
     s[SS_N_INNER] = n_inner + 1
     torque, new_int = px4.rate_control(omega_f, s[SS_RATE_SP:SS_RATE_SP + 3], ang_acc,
                                        s[SS_RATE_INT:SS_RATE_INT + 3], c[SC_KP_RATE:SC_KP_RATE + 3],
@@ -486,7 +568,8 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_ou
     yt += c[SC_ALPHA_YAW] * (torque[2] - yt)
     s[SS_YAW_TORQUE] = yt
     control = np.array([torque[0], torque[1], yt, s[SS_COLLECTIVE]])
-    u = allocate_kernel(mix, control)
+    u = omega_out  # the outputs, in place; turned into rotor speeds below
+    allocate_into(mix, control, u)
     n = u.shape[0]
     for k in range(3):  # the allocator's saturation flags, used at the next call
         achieved = 0.0
@@ -497,4 +580,4 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_ou
         sat_neg[k] = un < -_SAT_EPS
     om = c[SC_OMEGA_MAX]
     for j in range(n):
-        omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))
+        omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))  # Allocation.omega

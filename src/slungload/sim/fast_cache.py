@@ -14,7 +14,8 @@ Policy (applied once, by ``slungload/__init__.py``, before any kernel is compile
 - otherwise ``NUMBA_CACHE_DIR = <cache root>/numba-<hash>``, cache root
   ``$SLUNGLOAD_CACHE_DIR`` or ``$XDG_CACHE_HOME/slungload`` or ``~/.cache/slungload``. Older
   ``numba-*`` siblings beyond the newest :data:`KEEP` that have not been touched for
-  :data:`PRUNE_AGE_S` are removed (a concurrent process may still be using a recent one).
+  :data:`PRUNE_AGE_S` are removed (each import touches its own directory, so one in use by
+  a running process is recent).
 
 The hash covers the files whose text contains ``njit`` (the kernel modules), so editing a
 report or campaign module does not force a recompile. A cold compile of every kernel takes
@@ -30,14 +31,29 @@ import time
 from pathlib import Path
 
 KEEP = 4  # newest cache directories always kept
-PRUNE_AGE_S = 24 * 3600.0  # older ones removed once untouched this long [s]
+PRUNE_AGE_S = 6 * 3600.0  # older ones removed once untouched this long [s] (every import touches its own)
 _PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def _python_files(root: Path) -> list[Path]:
+    """Every .py file under root, __pycache__ (thousands of cache files) not entered."""
+    out = []
+    stack = [str(root)]
+    while stack:
+        with os.scandir(stack.pop()) as it:
+            for e in it:
+                if e.is_dir(follow_symlinks=False):
+                    if e.name != "__pycache__":
+                        stack.append(e.path)
+                elif e.name.endswith(".py"):
+                    out.append(Path(e.path))
+    return sorted(out)
 
 
 def kernel_source_hash(package_dir: Path = _PACKAGE) -> str:
     """sha256 (first 16 hex digits) of the relative paths and contents of the kernel modules."""
     h = hashlib.sha256()
-    for path in sorted(package_dir.rglob("*.py")):
+    for path in _python_files(package_dir):
         data = path.read_bytes()
         if b"njit" in data:
             h.update(path.relative_to(package_dir).as_posix().encode())

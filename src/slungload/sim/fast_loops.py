@@ -1,13 +1,21 @@
 """Compiled multi-rate loops: the hi-fi plant and the point-mass plant, one chunk of steps per call.
 
 Each kernel runs plant steps ``k0 <= k < k1`` of the loop that ``sim/hifi_loop.py`` (resp.
-``sim/pointmass_loop.py``) writes in Python, in the same order, with the same compiled physics
-(``hifi._diagnostics_kernel`` and ``hifi.step``; ``pointmass.rhs`` and ``pointmass.rk4_step``)
-and the compiled twins of the discrete blocks (:mod:`slungload.sim.fast_blocks`); the CTC
-is the same ``ctc.ctc_step_kernel`` the Python controller calls. Every state array is updated
-in place, so the caller (``sim/fast.py``) can call it chunk after chunk (pre-drawing each
-chunk's noise, reporting progress) and then build the :class:`~slungload.sim.result.Result`
-from the record arrays.
+``sim/pointmass_loop.py``) writes in Python, in the same order, on the same compiled physics:
+
+- hi-fi: ``hifi._diagnostics_kernel`` at (t, x), then stages 2-4 of ``hifi.step``
+  (:func:`hifi.step_from_k1`) with the first stage taken from those diagnostics (only the motor
+  rows, which depend on the new command, are recomputed) instead of a second evaluation at the
+  same point. The reference solves the rotor inflow there again, from the diagnostics' own
+  solution; the two differ in the last bits (~1e-14 m on positions over seconds of flight);
+- point mass: :func:`pointmass_rhs_into` / :func:`pointmass_rk4_into`, allocation-free twins of
+  ``pointmass.rhs`` / ``rk4_step`` performing the same operations (identical bits);
+- CTC: :func:`slungload.sim.fast_ctc.ctc_step_into`, the allocation-free twin of
+  ``ctc.ctc_step_kernel`` (identical bits); the discrete blocks: :mod:`slungload.sim.fast_blocks`.
+
+Every state array is updated in place, so the caller (``sim/fast.py``) can call a kernel chunk
+after chunk (pre-drawing each chunk's noise, reporting progress) and then build the
+:class:`~slungload.sim.result.Result` from the record arrays.
 
 Returns ``(status, k)``: ``ST_RUNNING`` when the chunk is done, otherwise why the run ended
 at step k; failure details (times, counts, the CTC errors) go to ``info`` (``IN_*``).
@@ -19,13 +27,14 @@ import math
 import numpy as np
 from numba import njit
 
-from slungload.control.ctc import ctc_step_kernel
 from slungload.model import hifi
 from slungload.model import pointmass as pm
-from slungload.model.propulsion import saturated_speed_command
-from slungload.sim.fast_blocks import (M_SIZE, RO_A, RO_FINISHED, RO_INDEX, RO_R, RO_SIZE, RO_V, SC_THRUST_FULL,
+from slungload.model.cable import tension_tuple
+from slungload.model.propulsion import motor_derivative, saturated_speed_command
+from slungload.sim.fast_blocks import (M_SIZE, RO_A, RO_FINISHED, RO_INDEX, RO_R, RO_V, SC_THRUST_FULL,
                                        SP_POSITION, SP_THRUST, SS_THR_SP, link_views, measure, reference_sample,
                                        stack_inner, stack_outer)
+from slungload.sim.fast_ctc import ctc_step_into
 
 ST_RUNNING, ST_TIME_UP, ST_INFLOW_DIAG, ST_ALPHA, ST_INFLOW_STEP, ST_DIVERGED, ST_CRASHED, ST_BAD_THRUST = range(8)
 # info: time of the event, a count (failed inflow solves, alpha iterations), alpha residual,
@@ -36,26 +45,50 @@ LP_DT, LP_CTRL_DT, LP_N_STEPS, LP_CTRL_EVERY, LP_INNER_EVERY, LP_RECORD_EVERY = 
 LP_M, LP_ML, LP_MTOT, LP_COOP, LP_LEVER, LP_SBUS_MIN, LP_SBUS_MAX, LP_OMEGA_MAX = 6, 7, 8, 9, 10, 11, 12, 13
 LP_ALPHA_TOL, LP_ALPHA_MAXIT, LP_VC_AFF, LP_YAW, LP_LINK_MODE, LP_DELAY, LP_LOSS, LP_SIZE = 14, 15, 16, 17, 18, 19, 20, 21
 COOP_CTC, COOP_VC = 0, 1
+REUSE_DIAGNOSTICS_AS_K1 = True  # False: hifi.step as the reference calls it (bit-identical, ~20 % slower)
 
 
 @njit(cache=True)
-def _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c, tol, maxit, ctc_w, ctc_alpha, m, ml, M, u_out, info):
+def _same_view(view_r, view_v, view_rl, view_vl, w_i, w_0, i):
+    """Vehicle i sees exactly what vehicle 0 sees (no delay, no loss) with the same warm start:
+    its solve would repeat vehicle 0's computation bit for bit, so it is not repeated."""
+    for j in range(view_r.shape[1]):
+        for k in range(3):
+            if view_r[i, j, k] != view_r[0, j, k] or view_v[i, j, k] != view_v[0, j, k]:
+                return False
+    for k in range(3):
+        if view_rl[i, k] != view_rl[0, k] or view_vl[i, k] != view_vl[0, k] or w_i[k] != w_0[k]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c, tol, maxit, ctc_w, ctc_alpha, u_out, info, scratch):
     """CooperativeTransportController.update: each vehicle's u_i from its own view (Newton α).
 
-    Returns False (info filled as AlphaSolveError needs it) when a solve does not converge.
+    Each view is one ``ctc_step_kernel`` (its allocation-free twin); a vehicle that sees exactly
+    what vehicle 0 sees, from the same warm start, reuses vehicle 0's solve (the same result to
+    the last bit). Returns False (info filled as AlphaSolveError needs it) when a solve fails.
+    scratch : (15, 3) work array (no allocation per call).
     """
     nv = view_r.shape[0]
+    u = scratch[0:2]
+    alpha = scratch[2]
+    rho = scratch[3]
+    sigma = scratch[4]
+    w_0 = scratch[5]
+    work = scratch[6:12]
+    J = scratch[12:15]
+    for k in range(3):
+        w_0[k] = ctc_w[0, k]  # vehicle 0's warm start before this update overwrites it
+    ok, it, nr = ctc_step_into(view_r[0], view_v[0], view_rl[0], view_vl[0], ro[RO_R:RO_R + 3], ro[RO_V:RO_V + 3],
+                               w_0, c, tol, maxit, u, alpha, rho, sigma, work, J)
     for i in range(nv):
-        u, alpha, ok, it, nr = ctc_step_kernel(view_r[i], view_v[i], view_rl[i], view_vl[i], ro[RO_R:RO_R + 3],
-                                               ro[RO_V:RO_V + 3], ctc_w[i], c, tol, maxit)
-        rho = np.empty(3)
-        sigma = np.empty(3)
-        for k in range(3):  # error_variables: rho = r_r - r, sigma = v_r - r_dot (16)
-            r = (m * (view_r[i, 0, k] + view_r[i, 1, k]) + ml * view_rl[i, k]) / M
-            v = (m * (view_v[i, 0, k] + view_v[i, 1, k]) + ml * view_vl[i, k]) / M
-            rho[k] = ro[RO_R + k] - r
-            sigma[k] = ro[RO_V + k] - v
-            ctc_w[i, k] = rho[k] + alpha[k]
+        if i > 0 and not _same_view(view_r, view_v, view_rl, view_vl, ctc_w[i], w_0, i):
+            ok, it, nr = ctc_step_into(view_r[i], view_v[i], view_rl[i], view_vl[i], ro[RO_R:RO_R + 3],
+                                       ro[RO_V:RO_V + 3], ctc_w[i], c, tol, maxit, u, alpha, rho, sigma, work, J)
+        for k in range(3):
+            ctc_w[i, k] = rho[k] + alpha[k]  # the controller's warm start, w = rho + alpha
         if not ok:
             info[IN_T] = t
             info[IN_COUNT] = it
@@ -103,7 +136,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
     nv, nr = int(params[hifi.P_NV]), int(params[hifi.P_NR])
     ns = 13 + nr
     lo = nv * ns
-    diag = np.empty((nv, hifi.N_DIAG_PER_ROTOR * nr + hifi.N_DIAG_EXTRA))
+    tau = params[hifi.P_TAU]
     meas = np.empty((nv, M_SIZE))
     mp = np.empty((nv, 3))
     mv = np.empty((nv, 3))
@@ -116,6 +149,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
     u_ctc = np.empty((nv, 3))
     sp = np.empty(10)
     cmd = np.empty((nv, nr))
+    scratch = np.empty((15, 3))
     i_ctrl = 0
     for k in range(k0, k1):
         t = k * dt
@@ -144,7 +178,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
             i_ctrl += 1
             if coop_kind == COOP_CTC:
                 if not _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c_ctc, lp[LP_ALPHA_TOL],
-                                   int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, m, ml, M, u_ctc, info):
+                                   int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, u_ctc, info, scratch):
                     return ST_ALPHA, k
                 for i in range(nv):
                     for j in range(3):
@@ -204,7 +238,18 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
             rec_n[0] = n + 1
         if k == n_steps:
             return ST_TIME_UP, k
-        x_new, n_fail = hifi.step(t, x, (omega_sat, wind), params, dt)
+        # RK4 whose first stage is the diagnostics' evaluation at (t, x): only the motor rows
+        # depend on the command, which changed since; the reference (hifi.step) solves the
+        # inflow at this point a second time, from this solution (a last-bit difference)
+        if REUSE_DIAGNOSTICS_AS_K1:
+            stage1 = xd.copy()
+            for i in range(nv):
+                for j in range(nr):
+                    o = i * ns + 13 + j
+                    stage1[o] = motor_derivative(x[o], omega_sat[i, j], tau)
+            x_new, n_fail = hifi.step_from_k1(t, x, stage1, (omega_sat, wind), params, dt)
+        else:
+            x_new, n_fail = hifi.step(t, x, (omega_sat, wind), params, dt)
         x[:] = x_new
         if n_fail > 0:
             info[IN_T] = t
@@ -222,6 +267,63 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
             info[IN_RESIDUAL] = zmax
             return ST_CRASHED, k
     return ST_RUNNING, k1
+
+
+@njit(cache=True)
+def pointmass_rhs_into(x, u, p, xd, tension):
+    """Allocation-free twin of ``pointmass.rhs`` (and ``pointmass.tensions`` into ``tension``).
+
+    The same operations in the same order as the reference kernel, so the results are the
+    same to the last bit (the whole-run tests compare the two engines); only the temporary
+    arrays are gone, which is most of the point-mass step's cost.
+    """
+    m, ml, g = p[pm.P_M], p[pm.P_ML], p[pm.P_G]
+    half_rho = 0.5 * p[pm.P_RHO] * p[pm.P_DRAG]
+    fl0 = 0.0
+    fl1 = 0.0
+    fl2 = 0.0
+    for i in range(2):
+        o = 6 * i
+        T, c0, c1, c2 = tension_tuple(x[12] - x[o], x[13] - x[o + 1], x[14] - x[o + 2], x[15] - x[o + 3],
+                                      x[16] - x[o + 4], x[17] - x[o + 5], p[pm.P_L], p[pm.P_K], p[pm.P_C])
+        tension[i] = T
+        f0, f1, f2 = T * c0, T * c1, T * c2  # f_li on vehicle i (8)
+        v0, v1, v2 = x[o + 3], x[o + 4], x[o + 5]
+        sp = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        xd[o], xd[o + 1], xd[o + 2] = v0, v1, v2  # (2)
+        xd[o + 3] = (f0 + -half_rho * p[pm.P_AX] * v0 * sp + u[i, 0]) / m  # (3), (4) level vehicle
+        xd[o + 4] = (f1 + -half_rho * p[pm.P_AX + 1] * v1 * sp + u[i, 1]) / m
+        xd[o + 5] = (f2 + -half_rho * p[pm.P_AX + 2] * v2 * sp + u[i, 2]) / m
+        xd[o + 5] += g
+        fl0 -= f0
+        fl1 -= f1
+        fl2 -= f2
+    w0, w1, w2 = x[15], x[16], x[17]
+    spl = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    xd[12], xd[13], xd[14] = w0, w1, w2  # (7)
+    xd[15] = (fl0 + -half_rho * p[pm.P_AL_CD] * spl * w0) / ml  # (5), (6)
+    xd[16] = (fl1 + -half_rho * p[pm.P_AL_CD] * spl * w1) / ml
+    xd[17] = (fl2 + -half_rho * p[pm.P_AL_CD] * spl * w2) / ml
+    xd[17] += g
+
+
+@njit(cache=True)
+def pointmass_rk4_into(x, k1, u, p, dt, work, tension):
+    """``pointmass.rk4_step_from_k1`` in place on x, stages in ``work`` (4, 18): no allocation."""
+    k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
+    h = 0.5 * dt
+    for j in range(18):
+        tmp[j] = x[j] + h * k1[j]
+    pointmass_rhs_into(tmp, u, p, k2, tension)
+    for j in range(18):
+        tmp[j] = x[j] + h * k2[j]
+    pointmass_rhs_into(tmp, u, p, k3, tension)
+    for j in range(18):
+        tmp[j] = x[j] + dt * k3[j]
+    pointmass_rhs_into(tmp, u, p, k4, tension)
+    d6 = dt / 6.0
+    for j in range(18):
+        x[j] = x[j] + d6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @njit(cache=True)
@@ -248,6 +350,11 @@ def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
     view_v = np.empty((2, 2, 3))
     view_rl = np.empty((2, 3))
     view_vl = np.empty((2, 3))
+    xd = np.empty(18)
+    ten = np.empty(2)
+    ten_stage = np.empty(2)
+    work = np.empty((4, 18))
+    scratch = np.empty((15, 3))
     i_ctrl = 0
     for k in range(k0, k1):
         t = k * dt
@@ -264,11 +371,10 @@ def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
                        view_r, view_v, view_rl, view_vl)
             i_ctrl += 1
             if not _ctc_update(t, view_r, view_v, view_rl, view_vl, ro, c_ctc, lp[LP_ALPHA_TOL],
-                               int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, m, ml, M, u, info):
+                               int(lp[LP_ALPHA_MAXIT]), ctc_w, ctc_alpha, u, info, scratch):
                 return ST_ALPHA, k
+        pointmass_rhs_into(x, u, p, xd, ten)  # the record's load acceleration and tensions, RK4's k1
         if k % record_every == 0:
-            xd = pm.rhs(t, x, u, p)
-            ten = pm.tensions(x, p)
             n = rec_n[0]
             r_t[n] = t
             for i in range(2):
@@ -291,7 +397,7 @@ def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
             rec_n[0] = n + 1
         if k == n_steps:
             return ST_TIME_UP, k
-        x[:] = pm.rk4_step(t, x, u, p, dt)
+        pointmass_rk4_into(x, xd, u, p, dt, work, ten_stage)
         for j in range(18):
             if not math.isfinite(x[j]):
                 info[IN_T] = t + dt

@@ -1,0 +1,237 @@
+"""The swing-damping cooperative controller (SDC): law, trim, governor, stability, determinism."""
+import numpy as np
+import pytest
+
+from slungload import load_scenario
+from slungload.control import tuning as tu
+from slungload.control.improved import (BRAKING_FRACTION, SDCDesign, SwingDampingController,
+                                        formation_frame, governor_step, sdc_force_kernel,
+                                        sdc_force_reference)
+from slungload.control.interfaces import FormationView, ReferenceSample
+from slungload.model import pointmass as pm
+from slungload.model.geometry import initial_load_position, trim_for
+from slungload.scenario.spec import G0, ScenarioError
+from slungload.sim import run
+
+SC = load_scenario("tc1", model="pointmass", controller="sdc")
+DESIGN = SDCDesign.from_scenario(SC)
+TRIM = trim_for(SC)
+
+
+def _rest_views(rv, rl):
+    return [FormationView(0.0, np.array(rv, float), np.zeros((2, 3)), np.array(rl, float), np.zeros(3))] * 2
+
+
+def test_formation_frame_of_tc1():
+    """TC1's vehicles lie along y, so the swing direction n is ±x and h is the depth L̄ cos 30°."""
+    F, h = formation_frame(TRIM)
+    np.testing.assert_allclose(np.abs(F[:, 0]), [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(F.T @ F, np.eye(3), atol=1e-12)
+    assert h == pytest.approx(TRIM.L_bar * np.sqrt(1 - (5.0 / TRIM.L_bar) ** 2), rel=1e-12)
+
+
+def test_kernel_equals_the_readable_law():
+    """Compiled kernel vs numpy transcription on random states (tolerance 1e-9 relative)."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        i = int(rng.integers(2))
+        r_i = TRIM.d_bar[i] + rng.normal(0, 1, 3)
+        v_i, v_l = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
+        r_l = r_i + TRIM.c_bar[i] + rng.normal(0, 0.5, 3)
+        ref_s = rng.normal(0, 1, 12)
+        iota = rng.normal(0, 0.3, 3)
+        u_k, d_k = sdc_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota, DESIGN.consts)
+        u_r, d_r = sdc_force_reference(DESIGN, i, r_i, v_i, r_l, v_l, ref_s, iota)
+        np.testing.assert_allclose(u_k, u_r, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(d_k, d_r, rtol=1e-9, atol=1e-12)
+
+
+def test_holds_the_trim_with_zero_derivative():
+    """Vehicles on their slots, load at its equilibrium, reference at rest: u = ū, ẋ = 0."""
+    r_ref = np.array([3.0, -2.0, -20.0])
+    rv = r_ref + TRIM.d_bar
+    rl = rv[0] + TRIM.c_bar[0]
+    ctrl = SwingDampingController(SC)
+    sps = ctrl.update(0.0, _rest_views(rv, rl), ReferenceSample(r_ref, np.zeros(3), np.zeros(3)))
+    u = np.array([s.force for s in sps])
+    np.testing.assert_allclose(u, TRIM.u_bar, atol=1e-9)
+    p = pm.pack_pointmass(SC, damping=True, drag=False)
+    xdot = pm.rhs(0.0, pm.pack_state(rv, np.zeros((2, 3)), rl, np.zeros(3)), u, p)
+    assert np.max(np.abs(xdot)) < 1e-6  # m/s^2; the trim geometry is solved to ~1e-12 m
+    assert np.all(ctrl.iota == 0.0)
+
+
+def test_placed_poles_are_eigenvalues_of_the_continuous_loop():
+    """place_sdc_gains is an exact pole placement of the out-of-plane subsystem."""
+    swing, cog, sigma = (1.1, 0.75), (0.55, 0.85), 0.4
+    g = tu.place_sdc_gains(SC, swing, cog, sigma)
+    plant = tu.plant_linearisation(SC)
+    A = tu.continuous_loop(plant, tu.controller_blocks(SC, "sdc", g))
+    ev = np.linalg.eigvals(A)
+
+    def pair(w, z):
+        return complex(-z * w, w * np.sqrt(1 - z * z))
+
+    for target in (pair(*swing), pair(*cog), complex(-sigma, 0.0)):
+        assert np.min(np.abs(ev - target)) < 1e-6
+
+
+def test_shipped_gains_stability_margin():
+    """The shipped SDC gains on TC1, continuous and sampled (0.04 s delay, ZOH, actuator lag):
+    every mode decays faster than 0.02 1/s, every CoG mode faster than 0.4 1/s, swing damping
+    above 0.8, the other oscillatory modes above 0.5 (cable stretch excepted)."""
+    ctx = tu.Context.of(SC)
+    rep = tu.evaluate(ctx, "sdc", SC.sdc, with_tilt=False)
+    for s in (rep.summary_continuous, rep.summary_sampled):
+        assert s["max_real"] < -0.02
+        assert s["cog_slowest_rate"] > 0.4
+        assert s["swing_damping"] > 0.8
+        assert s["other_damping"] > 0.5
+
+
+def test_sampled_linear_model_predicts_the_delayed_nonlinear_loop():
+    """Regression guard of the sampled model: a 5 cm swing released in the point-mass loop with
+    the 0.04 s link on (each vehicle sees the load 4 periods late) follows the linear
+    prediction to 1e-4 m over 8 s."""
+    over = {"sim.pointmass_link": True, "reference.offset": [0.0, 0.0, 0.0], "initial.load_offset": [0.05, 0, 0],
+            "sim.t_final": 8.0, "drag": False}
+    sc = load_scenario("tc1", model="pointmass", controller="sdc", **over)
+    res = run(sc)
+    ctx = tu.Context.of(sc, actuator_lag=0.0)
+    sl = tu.sampled_loop(ctx.plant, tu._blocks_for(ctx, "sdc", sc.sdc), ctx.dt, ctx.delays, 0.0)
+    m, ml, M = sc.vehicle.mass, sc.payload.mass, sc.total_mass
+    rv_t, _, rl_t, _ = pm.unpack_state(ctx.plant.cl.x_trim)
+    rl0 = initial_load_position(sc)
+    # the run's reference is its initial CoG; express the run relative to the linearisation's
+    cog0 = (m * sc.initial.r_vehicles.sum(0) + ml * rl0) / M
+    cog_t = (m * rv_t.sum(0) + ml * rl_t) / M
+    x = np.zeros(sl.Phi.shape[0])
+    for b, pos in enumerate([sc.initial.r_vehicles[0], sc.initial.r_vehicles[1], rl0]):
+        trim_pos = [rv_t[0], rv_t[1], rl_t][b]
+        x[6 * b:6 * b + 3] = pos - cog0 - (trim_pos - cog_t)
+    for (b, _j), k in sl.registers.items():  # the link is primed with the initial states
+        x[k:k + 6] = x[6 * b:6 * b + 6]
+    every = int(round(ctx.dt / sc.sim.dt))
+    for k in range(int(round(8.0 / ctx.dt))):
+        lin = x[12] + rl_t[0] - cog_t[0] + cog0[0]
+        assert abs(res.r_load[every * k, 0] - lin) < 1e-4
+        x = sl.Phi @ x
+
+
+def test_the_ctc_sampled_loop_is_unstable_where_the_sdcs_is_not():
+    """The finding the SDC answers: with the paper's 0.04 s delay the CTC's cancellation term
+    destabilises the sampled loop (for its paper gains); the SDC's loop is stable."""
+    ctx = tu.Context.of(SC)
+    assert tu.evaluate(ctx, "ctc", SC.gains, with_tilt=False).summary_sampled["max_real"] > 1.0
+    assert tu.evaluate(ctx, "sdc", SC.sdc, with_tilt=False).summary_sampled["max_real"] < 0.0
+
+
+def _governor_run(r_of_t, v_of_t, a_of_t, T, g=SC.sdc, dt=0.01):
+    F = DESIGN.frame
+    st = np.zeros(10)
+    st[0:3], st[3:6], st[9] = r_of_t(0.0), v_of_t(0.0), 1.0
+    out = []
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        out.append(governor_step(st, r_of_t(t), v_of_t(t), a_of_t(t), dt, F, g.acc_max, g.vel_max, g.jerk_max,
+                                 g.gov_k_p, g.gov_k_v))
+    return np.array(out)
+
+
+def test_governor_passes_a_reference_inside_its_budgets():
+    """A slow minimum-jerk move (peak 0.14 m/s^2 across the plane, 0.14 m/s^3) is flown as given."""
+    D, T = 5.0, 15.0
+
+    def s(t):
+        x = min(max(t / T, 0.0), 1.0)
+        return D * (10 * x**3 - 15 * x**4 + 6 * x**5), D / T * 30 * x**2 * (1 - x)**2, \
+            D / T**2 * 60 * x * (1 - x) * (1 - 2 * x)
+
+    out = _governor_run(lambda t: np.array([s(t)[0], 0, -10.0]), lambda t: np.array([s(t)[1], 0, 0.0]),
+                        lambda t: np.array([s(t)[2], 0, 0.0]), 20.0)
+    ts = np.arange(out.shape[0]) * 0.01
+    ref = np.array([s(t)[0] for t in ts])
+    assert np.max(np.abs(out[:, 0] - ref)) < 1e-3
+
+
+def test_governor_flies_a_step_inside_its_budgets_without_overshoot():
+    """TC1's literal 15 m step: |a_n| <= acc_max, |ȧ_n| <= jerk_max, |v_n| <= vel_max (within
+    one step's rounding), no overshoot, and it arrives."""
+    g = SC.sdc
+    tgt = np.array([15.0, 0.0, -10.0])
+    out = _governor_run(lambda t: tgt if t > 0.5 else np.array([0, 0, -10.0]), lambda t: np.zeros(3),
+                        lambda t: np.zeros(3), 40.0)
+    a_n, v_n, j_n = out[:, 6], out[:, 3], out[:, 9]
+    assert np.max(np.abs(a_n)) <= g.acc_max[0] * (1 + 1e-9)
+    assert np.max(np.abs(j_n)) <= g.jerk_max[0] * (1 + 1e-6)
+    assert np.max(np.abs(v_n)) <= g.vel_max[0] + g.acc_max[0] * 0.01
+    assert np.max(out[:, 0]) <= 15.0 + 1e-6
+    assert abs(out[-1, 0] - 15.0) < 1e-3
+    # near the time-optimal move that accelerates at acc_max and brakes at BRAKING_FRACTION of it
+    # (to rest: the last 5 cm would take another sqrt(2 0.05 / A_b) s)
+    A, Ab = g.acc_max[0], BRAKING_FRACTION * g.acc_max[0]
+    v_peak = np.sqrt(15.0 / (1 / (2 * A) + 1 / (2 * Ab)))
+    t_ideal = v_peak / A + v_peak / Ab - np.sqrt(2 * 0.05 / Ab)
+    t_arrive = np.argmax(np.abs(out[:, 0] - 15.0) < 0.05) * 0.01 - 0.5
+    assert t_ideal - 0.5 < t_arrive < t_ideal + 3.0
+
+
+def test_controller_is_deterministic_and_reset_restores_it():
+    """Same scenario and seed, bit-identical run; the same object after reset() too (lossy link on)."""
+    sc = load_scenario("tc1", model="pointmass", controller="sdc",
+                       **{"sim.t_final": 8.0, "sim.pointmass_link": True, "link.loss_probability": 0.2,
+                          "reference.kind": "quintic", "reference.t_start": 1.0})
+    a, b = run(sc), run(sc)
+    np.testing.assert_array_equal(a.r_load, b.r_load)
+    np.testing.assert_array_equal(a.thrust_cmd, b.thrust_cmd)
+    ctrl = SwingDampingController(sc, link=sc.link)
+    c1 = run(sc, controller=ctrl)
+    c2 = run(sc, controller=ctrl)  # the loop calls reset()
+    np.testing.assert_array_equal(c1.thrust_cmd, c2.thrust_cmd)
+    np.testing.assert_array_equal(c1.thrust_cmd, a.thrust_cmd)
+
+
+def test_lead_puts_the_load_on_the_reference_under_constant_acceleration():
+    """With the lead, a steady acceleration a across the plane asks the vehicles ahead of their
+    slots by (h/g) a and no swing correction: the law's output is then ū + (M/2) a."""
+    a = 0.3
+    ref_s = np.zeros(12)
+    ref_s[6:9] = a * DESIGN.frame[:, 0]
+    lead = DESIGN.h / G0 * a
+    for i in range(2):
+        r_i = TRIM.d_bar[i] + lead * DESIGN.frame[:, 0]
+        r_l = TRIM.d_bar[i] + TRIM.c_bar[i]  # the load trails by the lead: hangs at atan(a/g)
+        u, delta = sdc_force_kernel(i, r_i, np.zeros(3), r_l, np.zeros(3), ref_s, np.zeros(3), DESIGN.consts)
+        np.testing.assert_allclose(delta, 0.0, atol=1e-12)
+        np.testing.assert_allclose(u, TRIM.u_bar[i] + 0.5 * DESIGN.M * ref_s[6:9], atol=1e-9)
+
+
+@pytest.mark.parametrize("field,value,reason", [
+    ("k_p", [-0.1, 1.0, 1.0], "positive"),
+    ("k_i", [0.1, -1.0, 1.0], "non-negative"),
+    ("k_swing", -0.5, "non-negative"),
+    ("lead", 1.5, "<= 1"),
+    ("acc_max", [0.3, 0.0, 1.0], "positive"),
+    ("jerk_max", [0.1, 4.0, 2.0], "limit-cycles"),
+    ("gov_k_v", 1.0, "overshoots"),
+])
+def test_bad_gains_are_refused_with_field_and_reason(field, value, reason):
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("tc1", **{f"sdc.{field}": value})
+    assert exc.value.field == f"sdc.{field}"
+    assert reason in exc.value.reason
+
+
+def test_unreachable_poles_are_refused():
+    """Poles that need a negative swing-rate gain are refused, naming the gain and the poles."""
+    with pytest.raises(ScenarioError) as exc:
+        tu.place_sdc_gains(SC, swing=(1.4, 0.9), cog=(1.0, 0.9), integral_rate=0.5)
+    assert exc.value.field.endswith("k_swing") and "not reachable" in exc.value.reason
+
+
+def test_kz_scale_multiplies_the_slot_gains_only():
+    sc = load_scenario("tc1", **{"gains.kz_scale": 1.2})
+    d = SDCDesign.from_scenario(sc)
+    np.testing.assert_allclose(d.K_p, 1.2 * DESIGN.K_p, rtol=1e-12)
+    np.testing.assert_allclose(d.K_i, 1.2 * DESIGN.K_i, rtol=1e-12)
+    assert d.consts[2] == DESIGN.consts[2] and d.consts[3] == DESIGN.consts[3]  # k_s, k_q unchanged

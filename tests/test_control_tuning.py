@@ -1,0 +1,147 @@
+"""Gain tuning on the coupled closed loop: linearisations, spectra, tune() and its CLI."""
+import json
+
+import numpy as np
+import pytest
+
+from slungload import load_scenario
+from slungload.control import analysis
+from slungload.control import tuning as tu
+from slungload.scenario.spec import ScenarioError
+
+SC = load_scenario("tc1")
+SMALL = tu.TuneSettings(maxiter=2, popsize=3, polish=False)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    return tu.Context.of(SC)
+
+
+def test_ctc_blocks_two_ways_agree(ctx):
+    """Analytic CTC blocks (from analysis.closed_loop_jacobian) vs central differences of the
+    compiled kernel (α solved at every perturbation): 1e-8 of the largest gain."""
+    a = tu.ctc_blocks_analytic(SC, None, ctx.plant)
+    b = tu.controller_blocks(SC, "ctc")
+    assert np.max(np.abs(a.D - b.D)) < 1e-8 * np.max(np.abs(b.D))
+
+
+def test_continuous_ctc_loop_is_the_analysis_jacobian(ctx):
+    A = tu.continuous_loop(ctx.plant, tu.controller_blocks(SC, "ctc"))
+    A_ref = analysis.closed_loop_jacobian(analysis.closed_loop(SC))
+    assert np.max(np.abs(A - A_ref)) < 1e-6 * np.max(np.abs(A_ref))
+
+
+def test_sampled_loop_without_delay_or_lag_tends_to_the_continuous_one(ctx):
+    """ZOH at a small period: ln(eig Φ)/T -> eig A for the SDC's slow modes (|λ| < 3)."""
+    ctrl = tu.controller_blocks(SC, "sdc", SC.sdc)
+    ev_c = np.linalg.eigvals(tu.continuous_loop(ctx.plant, ctrl))
+    sl = tu.sampled_loop(ctx.plant, ctrl, 1e-4, np.zeros((2, 3), int), 0.0)
+    ev_s = np.log(np.linalg.eigvals(sl.Phi).astype(complex)) / 1e-4
+    for lam in ev_c[np.abs(ev_c) < 3]:
+        assert np.min(np.abs(ev_s - lam)) < 1e-3 * max(1.0, abs(lam))
+
+
+def test_link_delays_follow_the_link_mode():
+    d = tu.link_delays(SC)
+    np.testing.assert_array_equal(d, [[0, 4, 4], [4, 0, 4]])
+    u = tu.link_delays(load_scenario("tc1", **{"link.mode": "uniform"}))
+    np.testing.assert_array_equal(u, [[4, 4, 4], [4, 4, 4]])
+    with pytest.raises(ScenarioError) as exc:
+        tu.link_delays(load_scenario("tc1", **{"link.delay": 0.015}))
+    assert exc.value.field == "link.delay"
+
+
+def test_ctc_delay_instability_does_not_depend_on_its_gains(ctx):
+    """The cancellation term (31) has no gain in it: no CTC gain set survives the 0.04 s delay
+    in the sampled loop, while every one of them is stable with no delay and no lag."""
+    rng = np.random.default_rng(0)
+    ctx0 = tu.Context.of(SC, actuator_lag=0.0, delay=0.0)
+    for _ in range(4):
+        x = rng.uniform(np.log(0.05), np.log(5.0), 8)
+        g = tu._ctc_from(SC, x)
+        assert tu.evaluate(ctx, "ctc", g, with_tilt=False).summary_sampled["max_real"] > 1.0
+        if tu.evaluate(ctx0, "ctc", g, with_tilt=False).summary_continuous["max_real"] < 0:
+            assert tu.evaluate(ctx0, "ctc", g, with_tilt=False).summary_sampled["max_real"] < 0
+
+
+@pytest.fixture(scope="module")
+def small_tune():
+    return tu.tune(SC, "sdc", SMALL)
+
+
+def test_tuned_gains_give_the_reported_spectrum(small_tune, ctx):
+    """Re-linearising with the returned gains reproduces the reported spectra and summary."""
+    again = tu.evaluate(ctx, "sdc", small_tune.gains)
+    for reported, fresh in ((small_tune.tuned.continuous, again.continuous),
+                            (small_tune.tuned.sampled, again.sampled)):
+        a = np.sort_complex(np.array([m.eigenvalue for m in reported]))
+        b = np.sort_complex(np.array([m.eigenvalue for m in fresh]))
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    assert again.summary_sampled == small_tune.tuned.summary_sampled
+    # and the gains are the pole placement of the reported poles
+    p = small_tune.parameters
+    g = tu.place_sdc_gains(SC, (p["swing_omega"], p["swing_zeta"]), (p["cog_omega"], p["cog_zeta"]),
+                           p["integral_rate"])
+    np.testing.assert_allclose(g.k_p, small_tune.gains.k_p, rtol=1e-12)
+
+
+def test_tune_is_deterministic(small_tune):
+    again = tu.tune(SC, "sdc", SMALL)
+    assert again.parameters == small_tune.parameters
+    assert again.to_dict()["tuned"]["summary_sampled"] == small_tune.to_dict()["tuned"]["summary_sampled"]
+
+
+def test_tune_reports_the_paper_ctc_beside(small_tune):
+    d = small_tune.to_dict()
+    assert d["paper_ctc"]["controller"] == "ctc"
+    assert d["paper_ctc"]["summary_continuous"]["swing_damping"] < 0.05  # the paper gains' swing
+    json.dumps(d, default=tu._json_default)
+
+
+def test_shipped_sdc_gains_come_from_their_stated_poles():
+    """spec.ImprovedGains' defaults are place_sdc_gains of the poles in its comment (4 digits)."""
+    g = tu.place_sdc_gains(SC, (1.177709338880794, 0.8460631155280962), (0.5092882094621581, 0.8226883194417336),
+                           0.5087319188678407)
+    np.testing.assert_allclose(SC.sdc.k_p, g.k_p, rtol=1e-3)
+    np.testing.assert_allclose(SC.sdc.k_d, g.k_d, rtol=1e-3)
+    np.testing.assert_allclose(SC.sdc.k_i, g.k_i, rtol=1e-3)
+    assert SC.sdc.k_swing == pytest.approx(g.k_swing, rel=1e-3)
+    assert SC.sdc.k_swing_p == pytest.approx(g.k_swing_p, rel=1e-3)
+
+
+@pytest.mark.parametrize("kw,field", [({"min_damping": 1.5}, "tune.min_damping"),
+                                      ({"cog_time_constant": -1.0}, "tune.cog_time_constant"),
+                                      ({"maxiter": 0}, "tune.maxiter"),
+                                      ({"loop": "discrete"}, "tune.loop")])
+def test_bad_settings_are_refused(kw, field):
+    with pytest.raises(ScenarioError) as exc:
+        tu.TuneSettings(**kw)
+    assert exc.value.field == field
+
+
+def test_unknown_controller_is_refused():
+    with pytest.raises(ScenarioError) as exc:
+        tu.tune(SC, "vc", SMALL)
+    assert exc.value.field == "controller"
+
+
+def test_px4_equivalent_gains():
+    """PX4's P + PI cascade as slot gains: k_d = K_v, k_p = K_v K_p + I, k_i = I K_p."""
+    eq = tu.px4_equivalent_gains(SC)
+    assert eq["b"] == pytest.approx((1.8 * 0.95 + 0.4, 1.8, 0.4 * 0.95))
+    assert eq["z"] == pytest.approx((4.0 * 1.0 + 2.0, 4.0, 2.0))
+
+
+def test_cli_tune_json(capsys):
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers(dest="command")
+    tu.add_tune_parser(sub)
+    args = ap.parse_args(["tune", "tc1", "--controller", "sdc", "--maxiter", "1", "--popsize", "2",
+                          "--no-polish", "--json"])
+    assert args.func(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scenario"] == "tc1" and out["controller"] == "sdc"
+    assert {"k_p", "k_swing"} <= set(out["tuned"]["gains"])

@@ -1,0 +1,329 @@
+"""The compiled engine (sim/fast.py) against the reference loops; determinism; batches; the
+faster inflow and alpha solves it relies on; the cache key.
+
+Tolerance of fast vs reference: every recorded signal within 1e-6 (1 + max |reference|)
+of the reference (m, m/s, N, rad/s, W). Both engines call the same compiled physics in the
+same order with the same draws, so in practice they agree to the last bit or within ~1e-10;
+the tolerance leaves room for libm vs numpy trigonometry in the Euler-angle noise.
+"""
+import numpy as np
+import pytest
+
+from slungload import load_scenario
+from slungload.control.ctc import solve3, sym3_eig_extremes
+from slungload.model import rotor as R
+from slungload.model.rigidbody import euler_to_quat, quat_to_euler
+from slungload.scenario.spec import ScenarioError
+from slungload.sim import EndReason, run, run_batch
+from slungload.sim import fast_blocks as fb
+from slungload.sim.fast import run_fast, unsupported_reason
+from slungload.sim.fast_cache import kernel_source_hash
+from slungload.sim.hifi_loop import run_hifi
+from slungload.sim.pointmass_loop import run_pointmass
+
+SIGNALS = ("t", "r_vehicles", "v_vehicles", "r_load", "v_load", "a_load", "r_ref", "v_ref", "a_ref", "tension",
+           "thrust_cmd", "thrust", "waypoint_index", "quat", "omega_b", "rotor_speed", "shaft_power")
+TOL = 1e-6
+
+
+def _reference(sc):
+    return run_hifi(sc) if sc.model == "hifi" else run_pointmass(sc)
+
+
+def _assert_close(fast, ref, tol=TOL):
+    assert fast.end_reason is ref.end_reason
+    assert fast.message == ref.message
+    for name in SIGNALS:
+        a, b = getattr(fast, name), getattr(ref, name)
+        if b is None:
+            assert a is None, name
+            continue
+        assert a.shape == b.shape and a.dtype == b.dtype, name
+        if b.size:
+            assert np.max(np.abs(a - b)) <= tol * (1.0 + np.max(np.abs(b))), name
+    assert list(fast.extras) == list(ref.extras)
+    for name, b in ref.extras.items():
+        assert np.max(np.abs(fast.extras[name] - b)) <= tol * (1.0 + np.max(np.abs(b))), name
+
+
+HIFI_CASES = [
+    # the paper's set-up: CTC with the 0.04 s delay loses the load at ~1.5 s (docs/reproduction.md);
+    # both engines must crash at the same step with the same message
+    ("tc1", "ctc", 2.0, {}),
+    ("tc1", "vc", 3.0, {"link.loss_probability": 0.2, "sensors.lever_arm_correction": False}),
+    ("tc2", "ctc", 3.0, {"link.delay": 0.0, "link.mode": "uniform", "link.loss_probability": 0.1}),
+    # a mission that switches waypoints within the run, on the px4 S-curve
+    ("tc2", "vc", 4.0, {"reference.kind": "px4", "reference.waypoint_hold": 0.3,
+                        "reference.waypoint_radius": 6.0}),
+    ("tc1", "vc", 3.0, {"reference.kind": "quintic", "reference.t_start": 0.5, "reference.duration": 2.0,
+                        "wind.kind": "constant", "wind.mean_ned": [2.0, -1.0, 0.0],
+                        "sim.rotor_model": "quadratic", "sim.record_every": 3, "link.mode": "uniform"}),
+    ("tc1", "ctc", 2.0, {"link.delay": 0.02, "link.loss_probability": 0.3, "reference.kind": "px4",
+                         "reference.t_start": 0.2, "sim.seed": 7}),
+]
+
+
+@pytest.mark.parametrize("name, controller, t_final, over", HIFI_CASES)
+def test_fast_hifi_equals_reference(name, controller, t_final, over):
+    sc = load_scenario(name, controller=controller, **{"sim.t_final": t_final, **over})
+    assert unsupported_reason(sc) is None
+    _assert_close(run_fast(sc), _reference(sc))
+
+
+POINTMASS_CASES = [
+    ("tc1", 20.0, {}),
+    ("tc1", 10.0, {"sim.pointmass_link": True, "link.delay": 0.01, "link.loss_probability": 0.2}),
+    ("tc2", 60.0, {"reference.kind": "px4"}),
+    ("tc2", 60.0, {"reference.kind": "quintic", "sim.pointmass_link": True, "link.mode": "uniform",
+                   "link.delay": 0.0, "link.loss_probability": 0.1, "reference.waypoint_target": "cog"}),
+]
+
+
+@pytest.mark.parametrize("name, t_final, over", POINTMASS_CASES)
+def test_fast_pointmass_equals_reference(name, t_final, over):
+    sc = load_scenario(name, model="pointmass", **{"sim.t_final": t_final, **over})
+    fast, ref = run_fast(sc), _reference(sc)
+    _assert_close(fast, ref)
+    if len(sc.reference.waypoints) and t_final >= 60.0:
+        assert fast.waypoint_index.max() >= 2  # the mission really advanced through the hold rule
+
+
+def test_fast_run_is_deterministic_and_seed_dependent():
+    sc = load_scenario("tc2", controller="vc", **{"sim.t_final": 1.0, "link.loss_probability": 0.2})
+    a, b = run_fast(sc), run_fast(sc)
+    for name in SIGNALS:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    c = run_fast(sc.replace(**{"sim.seed": 99}))
+    assert not np.array_equal(a.rotor_speed, c.rotor_speed)  # the sensor noise changed
+
+
+def test_engine_dispatch_and_fallback():
+    base = load_scenario("tc1", controller="vc", **{"sim.t_final": 0.2})
+    _assert_close(run(base), run(base.replace(**{"sim.engine": "reference"})))
+    dryden = base.replace(**{"wind.kind": "dryden"})
+    assert "wind.kind" in unsupported_reason(dryden)
+    auto = run(dryden)  # 'auto' falls back to the reference loop: identical by construction
+    ref = run_hifi(dryden)
+    assert np.array_equal(auto.r_vehicles, ref.r_vehicles)
+    with pytest.raises(ScenarioError, match="wind.kind"):
+        run(dryden.replace(**{"sim.engine": "fast"}))
+    assert unsupported_reason(base, controller=object()) is not None
+    assert unsupported_reason(load_scenario("tc1", **{"sim.alpha_solver": "lm"})) is not None
+    assert unsupported_reason(load_scenario("tc1", controller="sdc")) is not None
+    with pytest.raises(ScenarioError, match="sim.engine"):
+        load_scenario("tc1", **{"sim.engine": "turbo"})
+
+
+def test_run_batch_equals_sequential_runs():
+    scs = [load_scenario("tc1", controller=c, **{"sim.t_final": 0.5, "sim.seed": s})
+           for c, s in (("vc", 1), ("ctc", 2), ("vc", 3))]
+    scs.append(load_scenario("tc1", model="pointmass", **{"sim.t_final": 5.0}))
+    batch = run_batch(scs, workers=2)
+    for sc, res in zip(scs, batch):
+        one = run(sc)
+        assert res.scenario.to_dict() == sc.to_dict() and res.end_reason is one.end_reason
+        for name in SIGNALS:
+            assert np.array_equal(getattr(res, name), getattr(one, name)), name
+    with pytest.raises(ValueError, match="workers"):
+        run_batch(scs, workers=0)
+
+
+# --------------------------------------------------------------------------- the compiled twins
+def test_euler_twins_equal_rigidbody():
+    rng = np.random.default_rng(3)
+    for roll, pitch, yaw in rng.uniform(-1.4, 1.4, (200, 3)):
+        q = euler_to_quat(roll, pitch, yaw)
+        assert np.allclose(fb.euler_to_quat(roll, pitch, yaw), q, atol=1e-15, rtol=0)
+        assert np.allclose(fb.quat_to_euler(q), quat_to_euler(q), atol=1e-14, rtol=0)
+
+
+def test_px4_twins_equal_px4_kernels_bit_for_bit():
+    """attitude_control_into / allocate_into repeat px4.attitude_control / allocate_kernel."""
+    import math
+
+    from slungload.control import px4
+    from slungload.control.allocation import allocate_kernel
+    from slungload.control.flightstack import PX4FlightStack
+
+    st = PX4FlightStack(load_scenario("tc2"), 0)
+    mix = np.ascontiguousarray(st.allocation.mix)
+    rng = np.random.default_rng(6)
+    out, u = np.empty(3), np.empty(mix.shape[0])
+    for k in range(2000):
+        q = rng.normal(size=4)
+        q_d = rng.normal(size=4) if k % 3 else np.array([q[0], q[1], -q[2], q[3]])  # also near-opposite axes
+        q, q_d = q / np.linalg.norm(q), q_d / np.linalg.norm(q_d)
+        want = px4.attitude_control(q, q_d, st._k_att, st.params.MC_YAW_WEIGHT, st._rate_lim, math.nan)
+        fb.attitude_control_into(q, q_d, st._k_att, st.params.MC_YAW_WEIGHT, st._rate_lim, out)
+        assert np.array_equal(out, want)
+        control = np.concatenate([rng.normal(0, 0.3, 3), rng.uniform(0.0, 1.2, 1)])
+        fb.allocate_into(mix, control, u)
+        assert np.array_equal(u, allocate_kernel(mix, control))
+
+
+def test_reference_twin_follows_the_mission_rule():
+    """reference_sample against control.reference.Reference on a scripted flight that enters,
+    leaves and re-enters the waypoint radius (the hold restarts), on every profile."""
+    from slungload.control.reference import make_reference
+    from slungload.model.geometry import trim_for
+    from slungload.sim.fast import pack_reference
+
+    for kind in ("step", "quintic", "px4"):
+        sc = load_scenario("tc2", **{"reference.kind": kind, "reference.waypoint_hold": 0.5,
+                                     "reference.duration": 1.5})
+        trim = trim_for(sc)
+        cog0 = np.zeros(3)
+        ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
+        rc, segs, wps, rs, ro = pack_reference(sc, cog0, trim.d_bar)
+        dt = 0.01
+        for k in range(3000):
+            t = k * dt
+            rr = ref._segment.evaluate(t)[0] if k else wps[0]
+            wobble = 0.0 if (k // 37) % 5 else 1.0  # now and then 1 m off: leaves the 0.5 m radius
+            r_v = np.stack([rr + trim.d_bar[0] + [wobble, 0.0, 0.0], rr + trim.d_bar[1]])
+            want = ref.sample(t, r_v, rr, dt)
+            fb.reference_sample(t, r_v, rr, dt, rc, segs, wps, rs, ro)
+            assert np.allclose(ro[0:3], want.r, atol=1e-12) and np.allclose(ro[3:6], want.v, atol=1e-12)
+            assert np.allclose(ro[6:9], want.a, atol=1e-12)
+            assert ro[fb.RO_INDEX] == want.waypoint_index and bool(ro[fb.RO_FINISHED]) == want.finished
+        assert want.waypoint_index >= 2  # the scripted flight got through several holds
+
+
+def test_ctc_twin_equals_ctc_kernel_bit_for_bit():
+    """fast_ctc.ctc_step_into repeats ctc_step_kernel's operations in order: identical results,
+    also on cold starts, large errors (line search active) and failed solves."""
+    from slungload.control.ctc import CTCDesign, alpha_tolerance, ctc_step_kernel
+    from slungload.model.geometry import initial_load_position
+    from slungload.sim.fast_ctc import ctc_step_into
+
+    sc = load_scenario("tc1")
+    c = CTCDesign.from_scenario(sc).consts
+    tol = alpha_tolerance(c)
+    r_v0 = np.array(sc.initial.r_vehicles, float)
+    r_l0 = initial_load_position(sc)
+    rng = np.random.default_rng(4)
+    u, a, rho, sg, work, J = (np.empty((2, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty((6, 3)),
+                              np.empty((3, 3)))
+    for scale in (0.01, 0.3, 3.0):
+        for _ in range(100):
+            r_v = r_v0 + rng.normal(0, scale, (2, 3))
+            v_v = rng.normal(0, scale, (2, 3))
+            r_l = r_l0 + rng.normal(0, scale, 3)
+            v_l = rng.normal(0, scale, 3)
+            r_r = rng.normal(0, 3 * scale, 3) + r_v0.mean(axis=0)
+            v_r = rng.normal(0, scale, 3)
+            w = rng.normal(0, scale, 3)
+            u_ref, a_ref, ok_ref, it_ref, nr_ref = ctc_step_kernel(r_v, v_v, r_l, v_l, r_r, v_r, w, c, tol, 50)
+            ok, it, nr = ctc_step_into(r_v, v_v, r_l, v_l, r_r, v_r, w, c, tol, 50, u, a, rho, sg, work, J)
+            assert (ok, it) == (ok_ref, it_ref) and (nr == nr_ref or np.isnan(nr) and np.isnan(nr_ref))
+            assert np.array_equal(u, u_ref, equal_nan=True) and np.array_equal(a, a_ref, equal_nan=True)
+
+
+def test_pointmass_twin_equals_pointmass_kernels_bit_for_bit():
+    from slungload.model import pointmass as pm
+    from slungload.sim.fast_loops import pointmass_rhs_into, pointmass_rk4_into
+
+    sc = load_scenario("tc1", model="pointmass")
+    p = pm.pack_pointmass(sc)
+    rng = np.random.default_rng(5)
+    xd, ten, work = np.empty(18), np.empty(2), np.empty((4, 18))
+    for _ in range(200):
+        x = np.concatenate([np.array(sc.initial.r_vehicles[0]), rng.normal(0, 1, 3),
+                            np.array(sc.initial.r_vehicles[1]), rng.normal(0, 1, 3),
+                            np.mean(sc.initial.r_vehicles, axis=0) + [0, 0, 9.4] + rng.normal(0, 0.3, 3),
+                            rng.normal(0, 1, 3)])
+        u = rng.normal(0, 50, (2, 3)) + [0, 0, -1170]
+        pointmass_rhs_into(x, u, p, xd, ten)
+        assert np.array_equal(xd, pm.rhs(0.0, x, u, p)) and np.array_equal(ten, pm.tensions(x, p))
+        want = pm.rk4_step(0.0, x, u, p, 0.005)
+        pointmass_rk4_into(x, xd, u, p, 0.005, work, ten)
+        assert np.array_equal(x, want)
+
+
+# --------------------------------------------------------------------------- faster solves
+def test_inflow_residual_derivatives_match_central_differences():
+    pr = R.pack_rotor(load_scenario("tc1").rotor)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        U, vz, vxy2, v = rng.uniform(60, 200), rng.uniform(-2, 15), rng.uniform(0, 30), rng.uniform(0.5, 12)
+        g, g_v, g_z = R._momentum_residual_derivatives(v, U, vz, vxy2, pr)
+        h = 1e-6
+        assert g == pytest.approx(R._residual(v, U, vz, vxy2, 0.0, pr), abs=1e-12)
+        fv = (R._residual(v + h, U, vz, vxy2, 0.0, pr) - R._residual(v - h, U, vz, vxy2, 0.0, pr)) / (2 * h)
+        fz = (R._residual(v, U, vz + h, vxy2, 0.0, pr) - R._residual(v, U, vz - h, vxy2, 0.0, pr)) / (2 * h)
+        assert g_v == pytest.approx(fv, rel=1e-6, abs=1e-6) and g_z == pytest.approx(fz, rel=1e-6, abs=1e-6)
+
+
+def test_pair_newton_equals_bracketed_solve_and_reference():
+    """The warm-started joint Newton (accepted in pure-momentum regimes) lands on the pair the
+    bracketed fixed-point path and rotor_forces_reference find: within COAX_TOL.
+
+    Regression: the quadratic-convergence stop once fired after the first step (its previous
+    step started at inf), returning an induced velocity 1e-5 m/s off."""
+    pr = R.pack_rotor(load_scenario("tc1").rotor)
+    upper, partner = np.array([1.0, 0.0]), np.array([1, 0])
+    rng = np.random.default_rng(1)
+    accepted = 0
+    for n in range(300):
+        om = rng.uniform(150, 390, 2)
+        v_rel = rng.normal(0, 2.0, (2, 3))
+        _, _, vi_cold, nf = R.rotor_forces(om, v_rel, 1.2, pr, upper, partner, np.full(2, np.nan))  # bracketed
+        assert nf == 0
+        guess = vi_cold + rng.normal(0, 0.05, 2)  # a nearby warm start: the Newton path
+        T, Q, vi, nf = R.rotor_forces(om, v_rel, 1.2, pr, upper, partner, guess)
+        assert nf == 0 and np.max(np.abs(vi - vi_cold)) <= R.COAX_TOL
+        vz = -v_rel[:, 2]
+        vxy2 = v_rel[:, 0] ** 2 + v_rel[:, 1] ** 2
+        U = om * pr[R.I_RADIUS]
+        *_, ok = R._solve_pair_newton(U[0], vz[0], vxy2[0], U[1], vz[1], vxy2[1], guess[0], guess[1],
+                                      pr[R.I_K_UPPER_FROM_LOWER], pr[R.I_K_LOWER_FROM_UPPER], pr)
+        accepted += ok
+        if n % 6 == 0:  # the readable reference is slow (scipy brentq, Gauss-Seidel sweeps)
+            Tr, Qr, vir, _ = R.rotor_forces_reference(om, v_rel, 1.2, pr, upper, partner, guess)
+            assert np.allclose(T, Tr, rtol=1e-7, atol=1e-7) and np.allclose(Q, Qr, rtol=1e-7, atol=1e-7)
+    assert accepted > 200  # most conditions take the fast path; the rest prove the fallback
+
+
+def test_alpha_linear_algebra_equals_lapack():
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        A = rng.normal(size=(3, 3)) * 10 ** rng.uniform(-3, 5)
+        J = A @ A.T + rng.uniform(-1, 1) * np.eye(3) * abs(A).max()  # symmetric, sometimes indefinite
+        ev = np.linalg.eigvalsh(J)
+        lo, hi = sym3_eig_extremes(J)
+        scale = abs(ev).max()
+        assert abs(lo - ev[0]) <= 1e-9 * scale and abs(hi - ev[2]) <= 1e-9 * scale
+        b = rng.normal(size=3)
+        if np.linalg.cond(J) < 1e8:
+            assert np.allclose(solve3(J, b), np.linalg.solve(J, b), rtol=1e-8, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- the cache key
+def test_kernel_cache_key_follows_kernel_sources_only(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "kern.py").write_text("from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x\n")
+    (pkg / "plain.py").write_text("X = 1\n")
+    h0 = kernel_source_hash(pkg)
+    (pkg / "plain.py").write_text("X = 2\n")
+    assert kernel_source_hash(pkg) == h0  # a non-kernel module does not force a recompile
+    (pkg / "kern.py").write_text("from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    assert kernel_source_hash(pkg) != h0  # a kernel edit starts a fresh cache (cross-file staleness)
+
+
+def test_cache_policy_leaves_a_user_setting_alone(monkeypatch):
+    from slungload.sim import fast_cache
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/of/mine")
+    assert fast_cache.configure_numba_cache() is None
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    monkeypatch.setenv("SLUNGLOAD_NUMBA_CACHE", "default")
+    assert fast_cache.configure_numba_cache() is None
+
+
+def test_failed_runs_end_alike():
+    """A run that fails (here: the hi-fi CTC losing the load) keeps what was recorded and the
+    same typed end reason in both engines."""
+    sc = load_scenario("tc1", **{"sim.t_final": 2.0})
+    fast = run_fast(sc)
+    assert fast.end_reason is EndReason.CRASHED and 1.0 < fast.t[-1] < 2.0

@@ -5,6 +5,7 @@
     slungload run SCENARIO [--controller ctc|vc] [--model hifi|pointmass] [--t-final S] [--out DIR]
     slungload reproduce [--out DIR] [--quick]
     slungload campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--dask-local N]
+    slungload tune SCENARIO [--controller ctc|sdc] [--json]
     slungload scenarios
 
 SCENARIO is a shipped name (``tc1``, ``tc2``) or a path to a TOML file.
@@ -154,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(func=cmd_analyze)
     r = sub.add_parser("run", help="fly one scenario and print its indicators")
     r.add_argument("scenario")
-    r.add_argument("--controller", choices=["ctc", "vc"])
+    r.add_argument("--controller", choices=["ctc", "vc", "sdc"])
     r.add_argument("--model", choices=["hifi", "pointmass"])
     r.add_argument("--reference", choices=["step", "quintic", "px4"])
     r.add_argument("--t-final", type=float)
@@ -168,6 +169,12 @@ def build_parser() -> argparse.ArgumentParser:
         from slungload.report.reproduce import add_reproduce_parser
 
         add_reproduce_parser(sub)
+    except ImportError:
+        pass
+    try:
+        from slungload.control.tuning import add_tune_parser
+
+        add_tune_parser(sub)
     except ImportError:
         pass
     try:

@@ -183,6 +183,48 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def compact_table(results: list[dict]) -> str:
+    """Markdown, one row per (tc, ref, case) without turbulence: CTC (paper, tuned) outcome, the
+    SDC's and the VC's t_m / I_ζ / ζ_av / ζ_max, and the SDC's margin against the VC."""
+    groups = _groups(results)
+    lines = ["| TC | ref | case | CTC paper | CTC tuned | SDC t_m [s] | I_ζ [deg s] | ζ_av [deg] | ζ_max [deg] | "
+             "VC t_m [s] | I_ζ [deg s] | ζ_av [deg] | ζ_max [deg] | ΔI_ζ | Δζ_av | bar met |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    cells = sorted({k[:3] for k in groups if k[2] != "dryden"},
+                   key=lambda k: (k[0], ("quintic", "px4", "step").index(k[1]) if k[1] in ("quintic", "px4", "step")
+                                  else 9, CASES.index(k[2])))
+    for tc, ref, case in cells:
+        def get(ctrl):
+            key = (tc, ref, case, ctrl)
+            if ctrl == "vc" and key not in groups and case.startswith("kz"):
+                key = (tc, ref, "nominal", "vc")
+            return groups.get(key)
+
+        def outcome(rows):
+            if not rows:
+                return "-"
+            r = rows[0]
+            return "flies" if r["end_reason"] == "time_up" else f"{r['end_reason']} {r['t_end']:.2f} s"
+
+        sdc, vc = get("sdc"), get("vc")
+        s_ = {k: _mean(sdc, k) for k in KEYS} if sdc else None
+        v_ = {k: _mean(vc, k) for k in KEYS} if vc else None
+        row = [tc, ref, case, outcome(get("ctc")), outcome(get("ctc-tuned"))]
+        for d in (s_, v_):
+            row += ["-"] * 4 if d is None else [f"{d['t_m']:.2f}", f"{d['I_zeta']:.1f}", f"{d['zeta_av']:.3f}",
+                                                f"{d['zeta_max']:.2f}"]
+        if s_ and v_ and math.isfinite(s_["t_m"]) and math.isfinite(v_["t_m"]):
+            dI = 100 * (s_["I_zeta"] / v_["I_zeta"] - 1)
+            dz = 100 * (s_["zeta_av"] / v_["zeta_av"] - 1)
+            met = dI <= -60 and dz <= -60 and s_["t_m"] <= v_["t_m"]
+            row += [f"{dI:+.0f} %", f"{dz:+.0f} %", "yes" if met else "**NO** (t_m)" if dI <= -60 and dz <= -60
+                    else "**NO**"]
+        else:
+            row += ["-", "-", "n/a (t_m undefined)"]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def turbulence_table(results: list[dict]) -> str:
     """Markdown, moderate Dryden turbulence, means over the seeds.
 
@@ -235,7 +277,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.table_only:
         results = json.loads((Path(args.out) / "results.json").read_text())["runs"]
-        md = table(results) + "\n\nModerate Dryden turbulence:\n\n" + turbulence_table(results)
+        md = (compact_table(results) + "\n\nModerate Dryden turbulence:\n\n" + turbulence_table(results)
+              + "\n\nEvery run:\n\n" + table(results))
         (Path(args.out) / "table.md").write_text(md + "\n")
         print(md)
         return 0
@@ -264,7 +307,8 @@ def main(argv=None) -> int:
                   f"{res['end_reason']:13s} t_m={res['t_m']:.2f} I_zeta={res['I_zeta']:.1f} "
                   f"zeta_av={res['zeta_av']:.3f} ({res['wall_s']:.0f} s)", flush=True)
     (out / "results.json").write_text(json.dumps({"ctc_tuned_gains": ctc_gains, "runs": results}, indent=1))
-    md = table(results) + "\n\nModerate Dryden turbulence:\n\n" + turbulence_table(results)
+    md = (compact_table(results) + "\n\nModerate Dryden turbulence:\n\n" + turbulence_table(results)
+          + "\n\nEvery run:\n\n" + table(results))
     (out / "table.md").write_text(md + "\n")
     print(md)
     print(f"\n{len(results)} runs in {time.perf_counter() - t0:.0f} s; written to {out}/")

@@ -6,7 +6,8 @@
 
 ``budget``: TC1 and TC2 with the quintic reference for acc_max across the cable plane (the
 swing direction) from 0.2 to 0.8 m/s^2, everything else as shipped, against the VC.
-``ablation``: TC1 (quintic and step) with one term of the SDC removed at a time.
+``ablation``: TC1 (quintic, step, a released 10° swing, moderate turbulence) with one term of
+the SDC removed at a time.
 """
 from __future__ import annotations
 
@@ -28,7 +29,14 @@ def fly(job: dict) -> dict:
     sc = load_scenario(job["tc"], **over)
     res = run(sc)
     ind = compute_indicators(res)
-    return {**job, "end": res.end_reason.value, **{k: float(ind[k]) for k in KEYS}}
+    import numpy as np
+
+    from slungload.metrics.indicators import RAD2DEG, swing, trapezoid
+
+    zeta = np.abs(swing(res)[0]) * RAD2DEG
+    above = np.flatnonzero(zeta > 1.0)
+    return {**job, "end": res.end_reason.value, **{k: float(ind[k]) for k in KEYS},
+            "I_zeta_run": trapezoid(res.t, zeta), "t_below_1deg": float(res.t[above[-1]]) if above.size else 0.0}
 
 
 def _run(jobs, workers):
@@ -77,24 +85,53 @@ ABLATIONS = [
 ]
 
 
+RELEASE_DEG = 10.0  # the released swing of the ablation [deg]
+
+
+def _release_offset(deg: float) -> list:
+    """initial.load_offset that turns TC1's load about the vehicles' line by ``deg`` (cables unstretched)."""
+    import math
+
+    from slungload import load_scenario
+    from slungload.control.improved import formation_frame
+    from slungload.model.geometry import trim_for
+
+    _, h = formation_frame(trim_for(load_scenario("tc1")))
+    th = math.radians(deg)
+    return [h * math.sin(th), 0.0, -h * (1.0 - math.cos(th))]
+
+
 def ablation(workers: int) -> str:
+    """TC1: quintic, step, a released 10° swing (reference at rest, 30 s) and moderate turbulence."""
+    cases = [("quintic", {}), ("step", {}),
+             ("release", {"reference.offset": [0.0, 0.0, 0.0], "initial.load_offset": _release_offset(RELEASE_DEG),
+                          "sim.t_final": 30.0}),
+             ("dryden", {"wind.kind": "dryden", "wind.turbulence": "moderate"})]
     jobs = []
     for label, over in ABLATIONS:
         over = {k: ([float("inf")] * 3 if v == "inf" else v) for k, v in over.items()}
-        for ref in ("quintic", "step"):
-            jobs.append({"tc": "tc1", "ref": ref, "controller": "sdc", "over": over, "label": label})
+        for case, extra in cases:
+            ref = "quintic" if case in ("quintic", "dryden") else "step"
+            jobs.append({"tc": "tc1", "ref": ref, "controller": "sdc", "over": {**over, **extra}, "label": label,
+                         "case": case})
     res = _run(jobs, workers)
-    lines = ["| TC1 | quintic: end | t_m [s] | I_ζ [deg s] | ζ_av [deg] | ζ_max [deg] | step: end | t_m [s] | "
-             "I_ζ [deg s] | ζ_av [deg] | ζ_max [deg] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| TC1 | quintic: t_m [s], I_ζ [deg s], ζ_av [deg], ζ_max [deg] | step: t_m, I_ζ, ζ_av, ζ_max | "
+             f"released {RELEASE_DEG:g}° swing: below 1° after [s], ∫\\|ζ\\| 30 s [deg s] | "
+             "moderate turbulence: ∫\\|ζ\\| 60 s [deg s], ζ_max [deg] |", "|---|---|---|---|---|"]
     by = {}
     for r in res:
-        by.setdefault(r["label"], {})[r["ref"]] = r
+        by.setdefault(r["label"], {})[r["case"]] = r
+
+    def mv(r):
+        if r["end"] != "time_up":
+            return r["end"]
+        return f"{r['t_m']:.2f}, {r['I_zeta']:.1f}, {r['zeta_av']:.3f}, {r['zeta_max']:.2f}"
+
     for label, _ in ABLATIONS:
-        cells = []
-        for ref in ("quintic", "step"):
-            r = by[label][ref]
-            cells += [r["end"], f"{r['t_m']:.2f}", f"{r['I_zeta']:.1f}", f"{r['zeta_av']:.3f}", f"{r['zeta_max']:.2f}"]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        b = by[label]
+        rel, dry = b["release"], b["dryden"]
+        lines.append(f"| {label} | {mv(b['quintic'])} | {mv(b['step'])} | "
+                     f"{rel['t_below_1deg']:.1f}, {rel['I_zeta_run']:.1f} | {dry['I_zeta_run']:.1f}, {dry['zeta_max']:.2f} |")
     return "\n".join(lines)
 
 

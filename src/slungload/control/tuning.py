@@ -9,24 +9,27 @@ the loop, about the trim, in two forms:
 - **sampled**: what is flown: the law at ``sim.controller_dt`` with zero-order hold, the link
   delay (``link.delay``, a whole number of controller periods) on every state that travels over
   the link (``link.mode``), and a first-order lag standing for the flight stack between the
-  thrust set-point and the thrust (``actuator_lag``: the attitude loop's time constant plus the
-  motor lag). Its eigenvalues z are reported as s = ln(z)/T.
+  thrust set-point and the thrust (``actuator_lag``, :func:`default_actuator_lag`). Its
+  eigenvalues z are reported as s = ln(z)/T.
 
 Each controller is linearised the same way: u_i's central differences with respect to every
 body's state in vehicle i's view, at the trim, reference at rest (:func:`controller_blocks`), so
-the matrices are built from the very kernels that are flown.
+the matrices are built from the very kernels that are flown (the CTC also analytically,
+:func:`ctc_blocks_analytic`; a test holds the two equal).
 
 Objective (:func:`tune`): maximise the smallest damping ratio of the swing modes (every mode
-whose eigenvector has a swing share of at least ``SWING_SHARE``) on the **sampled** loop,
-subject to
+whose eigenvector has a swing share of at least ``SWING_SHARE``) subject to
   - stability with a margin (every mode decays at least at ``min_decay`` 1/s),
   - the CoG time constant: every CoG mode decays at least at 1/``cog_time_constant``,
   - the other oscillatory modes (cable stretch excepted) damped at least ``min_damping``,
   - the tilt limits: the extra tilt each vehicle's thrust needs to recover from a 10° swing, and
-    from a 1 m offset of the whole formation, stays within ``tilt_budget_deg``.
-The SDC is parametrised by its closed-loop poles (:func:`place_sdc_gains`, an exact pole
-placement on the out-of-plane subsystem); the CTC by its own 12 diagonal gains (K_δ, K_ε, K_ρ,
-K_σ along x, y, z). Differential evolution with a fixed seed, so a tune is reproducible.
+    from a 1 m offset of the whole formation, stays within ``tilt_budget_deg``;
+among designs damped alike the one that tilts least wins. The SDC is searched over its
+closed-loop poles across the cable plane (:func:`place_sdc_gains`, an exact pole placement),
+on the sampled loop; the CTC over its own diagonal gains (K_δ, K_ε, K_ρ, K_σ, across the plane
+and in it), on the continuous loop: its sampled loop is unstable for every gain (the
+cancellation term of (31) has none in it). Differential evolution with a fixed seed, so a tune
+is reproducible.
 """
 from __future__ import annotations
 
@@ -34,7 +37,7 @@ import argparse
 import dataclasses
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
@@ -254,9 +257,8 @@ def sampled_loop(plant: PlantLinearisation, ctrl: LinearController, dt: float, d
     exactly with u_c held; the integral ξ advances by forward Euler as in the kernel.
     """
     nc = ctrl.n_c
-    dmax = int(np.max(delays))
     lag = float(actuator_lag)
-    # registers hold X_b(k - j) for j = 1..dmax, for every body any view sees late
+    # registers hold X_b(k - j) for j = 1..(the largest delay of b), for every body a view sees late
     registers = {}
     idx = 24 + 2 * nc if lag > 0 else 18 + 2 * nc
     for b in range(BODIES):
@@ -265,7 +267,6 @@ def sampled_loop(plant: PlantLinearisation, ctrl: LinearController, dt: float, d
                 registers[(b, j)] = idx
                 idx += 6
     n = idx
-    ia = 18  # u_a block (if lag)
     ic = 24 if lag > 0 else 18  # ξ block
     # continuous part, input u_c (6)
     if lag > 0:
@@ -301,7 +302,6 @@ def sampled_loop(plant: PlantLinearisation, ctrl: LinearController, dt: float, d
     for (b, j), k in registers.items():
         src = _body_slices(b) if j == 1 else slice(registers[(b, j - 1)], registers[(b, j - 1)] + 6)
         Phi[k:k + 6, src] = np.eye(6)
-    del ia
     return SampledLoop(Phi, float(dt), nc, np.array(delays), lag, registers)
 
 
@@ -369,8 +369,7 @@ def modes_to_dicts(modes: list[Mode]) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- tilt check
-def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, plant: PlantLinearisation, ctrl: LinearController,
-               horizon: float = TILT_HORIZON_S) -> dict:
+def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, ctrl: LinearController, horizon: float = TILT_HORIZON_S) -> dict:
     """Peak extra thrust tilt [deg] after a 10° swing and after a 1 m offset of the formation.
 
     Linear response of the sampled loop; the extra tilt of vehicle i is the angle between ū_i
@@ -415,7 +414,6 @@ def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, plant: PlantLinearisation, ctrl:
             u = u_bar[i] + traj[:, 3 * i:3 * i + 3, c]
             cosang = (u @ u_bar[i]) / (np.linalg.norm(u, axis=1) * np.linalg.norm(u_bar[i]))
             out[nm] = max(out[nm], float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))).max()))
-    del plant
     return out
 
 
@@ -600,11 +598,11 @@ def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True, tilt_
     tilt = {}
     if with_tilt:
         if tilt_loop == "sampled" and s_s["max_real"] < 0:
-            tilt = tilt_peaks(sl, cl, ctx.plant, ctrl_s)
+            tilt = tilt_peaks(sl, cl, ctrl_s)
         elif tilt_loop == "continuous" and s_c["max_real"] < 0:
             sl0 = sampled_loop(ctx.plant, ctrl_c, ctx.dt, np.zeros_like(ctx.delays), 0.0)
             if spectrum_summary(spectrum(cl, sl0.Phi, ctx.dt))["max_real"] < 0:
-                tilt = tilt_peaks(sl0, cl, ctx.plant, ctrl_c)
+                tilt = tilt_peaks(sl0, cl, ctrl_c)
     return LoopReport(controller, gains, cont, samp, s_c, s_s, tilt)
 
 
@@ -651,6 +649,7 @@ class TuneResult:
     paper_ctc: LoopReport  # the CTC with the paper's gains, for comparison
     constraints_met: dict
     parameters: dict  # the optimised parameters (SDC: poles; CTC: gains)
+    loop: str = "sampled"  # the linearisation the objective was evaluated on
     text: str = ""
 
     @property
@@ -659,7 +658,7 @@ class TuneResult:
 
     def to_dict(self) -> dict:
         return {"controller": self.controller, "settings": dataclasses.asdict(self.settings),
-                "parameters": self.parameters, "constraints_met": self.constraints_met,
+                "parameters": self.parameters, "constraints_met": self.constraints_met, "loop": self.loop,
                 "tuned": self.tuned.to_dict(), "reference": self.reference.to_dict(),
                 "paper_ctc": self.paper_ctc.to_dict(), "text": self.text}
 
@@ -751,20 +750,19 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
         rep = evaluate(ctx, controller, g, with_tilt=True, tilt_loop=loop, sampled=want_sampled)
         return _score(s, rep.tilt_deg, st)[0]
 
-    cb = None
-    if progress is not None:
-        gen = [0]
+    gen = [0]
 
-        def cb(xk, convergence=None):
-            gen[0] += 1
-            progress(gen[0], float(objective(xk)))
+    def report(xk, convergence=None):
+        gen[0] += 1
+        progress(gen[0], float(objective(xk)))
+
+    cb = report if progress is not None else None
 
     res = differential_evolution(objective, bounds, seed=st.seed, maxiter=st.maxiter, popsize=st.popsize,
                                  tol=1e-6, polish=bool(st.polish), updating="immediate", callback=cb)
     g_best = make(sc, res.x)
     tuned = evaluate(ctx, controller, g_best, tilt_loop=loop)
     _, met = _score(getattr(tuned, key), tuned.tilt_deg, st)
-    met["loop"] = loop
     ref_gains = sc.sdc if controller == "sdc" else sc.gains
     reference = evaluate(ctx, controller, ref_gains, tilt_loop=loop)
     paper = reference if controller == "ctc" else evaluate(ctx, "ctc", sc.gains, tilt_loop="continuous")
@@ -774,7 +772,7 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
     else:
         params = gains_to_dict(g_best)
     params = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in params.items()}
-    result = TuneResult(controller, st, tuned, reference, paper, met, params)
+    result = TuneResult(controller, st, tuned, reference, paper, met, params, loop)
     return dataclasses.replace(result, text=describe(result))
 
 
@@ -797,7 +795,8 @@ def describe(r: TuneResult) -> str:
 
     st = r.settings
     unmet = [k for k, v in r.constraints_met.items() if not v]
-    head = (f"tune {r.controller}: CoG time constant <= {st.cog_time_constant:g} s, decay >= {st.min_decay:g} 1/s, "
+    head = (f"tune {r.controller} on the {r.loop} loop: CoG time constant <= {st.cog_time_constant:g} s, "
+            f"decay >= {st.min_decay:g} 1/s, "
             f"other damping >= {st.min_damping:g}, extra tilt <= {st.tilt_budget_deg:g}°. "
             + ("All constraints met." if not unmet else f"NOT met: {', '.join(unmet)}."))
     lines = [head, line("tuned", r.tuned), line("scenario gains" if r.controller == "sdc" else "paper gains",
@@ -835,7 +834,7 @@ def cmd_tune(args) -> int:
     if r.controller == "sdc":
         print("  from the poles " + ", ".join(f"{k} = {v:.4f}" for k, v in r.parameters.items()))
     print("")
-    loop = r.constraints_met.get("loop", "sampled")
+    loop = r.loop
     what = "sampled loop (link delay, ZOH, actuator lag)" if loop == "sampled" else "continuous loop (no delay)"
     pick = (lambda rep: rep.sampled) if loop == "sampled" else (lambda rep: rep.continuous)
     _print_modes(f"tuned, {what}, |λ| <= 60 1/s:", pick(r.tuned))

@@ -299,11 +299,11 @@ class ImprovedGains:
     # defaults: `slungload tune tc1 --controller sdc` (across the plane, poles: swing 1.178 rad/s,
     # ζ 0.846; CoG 0.5093 rad/s, ζ 0.8227; integral 0.5087 1/s; in the plane tuning.RIGID_POLES),
     # docs/improved-controller.md
-    k_p: Any = (0.6257, 2.4, 6.88)  # slot position gain along (n, b, z) [1/s^2]
-    k_d: Any = (1.652, 2.42, 4.4)  # slot velocity gain [1/s]
-    k_i: Any = (0.09433, 0.72, 3.2)  # slot integral gain [1/s^3]
-    k_swing: float = 0.2963  # swing-rate gain: suspension acceleration per load velocity across the plane [1/s]
-    k_swing_p: float = 1.017  # swing-position gain [1/s^2]
+    k_p: Any = (0.625741, 2.4, 6.88)  # slot position gain along (n, b, z) [1/s^2]
+    k_d: Any = (1.651756, 2.42, 4.4)  # slot velocity gain [1/s]
+    k_i: Any = (0.0943347, 0.72, 3.2)  # slot integral gain [1/s^3]
+    k_swing: float = 0.296306  # swing-rate gain: suspension acceleration per load velocity across the plane [1/s]
+    k_swing_p: float = 1.017126  # swing-position gain [1/s^2]
     integral_limit: float = 2.0  # bound on |integral term| (acceleration units) [m/s^2]
     lead: float = 1.0  # fraction of the quasi-static swing lead fed forward [-], 0..1
     acc_max: Any = (0.3, 2.0, 0.5)  # reference governor: acceleration budget along (n, b, z) [m/s^2]; inf = none

@@ -47,7 +47,7 @@ from slungload.control.reference import (_HOLD_TOLERANCE_FRACTION, QuinticSegmen
 from slungload.control.vc import VelocityController
 from slungload.model import hifi
 from slungload.model import pointmass as pm
-from slungload.model.geometry import initial_load_position, trim_for
+from slungload.model.geometry import trim_for
 from slungload.model.sensors import VehicleSensors
 from slungload.scenario.spec import LinkParams, Scenario, ScenarioError
 from slungload.sim import fast_blocks as fb
@@ -337,14 +337,10 @@ def run_pointmass_fast(sc: Scenario) -> Result:
     reason = unsupported_reason(sc)
     if reason is not None:
         raise ScenarioError("sim.engine", "fast", f"the compiled loop does not support {reason}")
-    trim = trim_for(sc)
-    p = pm.pack_pointmass(sc)
-    rl0 = initial_load_position(sc)
-    x = pm.pack_state(sc.initial.r_vehicles, sc.initial.v_vehicles, rl0, np.zeros(3))
-    rv, _, rl, _ = pm.unpack_state(x)
-    cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+    from slungload.sim.pointmass_loop import initial_conditions
+
+    trim, p, x, cog0, link_params = initial_conditions(sc)
     ref = pack_reference(sc, cog0, trim.d_bar)
-    link_params = sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0)
     link_mode, n_ch, link = pack_link(link_params, 2, sc.sim.controller_dt)
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))  # the link's stream, as run_pointmass
     coop, tol, _ = _coop_state(sc, trim, 2)

@@ -25,20 +25,27 @@ from slungload.sim.result import EndReason, Result, ResultBuilder
 from slungload.sim.views import make_exchange
 
 
+def initial_conditions(sc: Scenario):
+    """What every point-mass loop starts from: (trim, packed parameters, initial state (18,),
+    initial CoG (3,), the link the controller sees). Shared by this loop and the compiled one."""
+    trim = trim_for(sc)
+    p = pm.pack_pointmass(sc)
+    rl0 = initial_load_position(sc)
+    x = pm.pack_state(sc.initial.r_vehicles, sc.initial.v_vehicles, rl0, np.zeros(3))
+    rv, _, rl, _ = pm.unpack_state(x)
+    cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+    link_params = sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0)
+    return trim, p, x, cog0, link_params
+
+
 def run_pointmass(sc: Scenario, controller=None) -> Result:
     """Fly ``sc`` on the point-mass plant with the CTC (or a given cooperative controller)."""
     wall0 = time.perf_counter()
     if sc.controller not in ("ctc", "sdc") and controller is None:
         raise ValueError(f"controller = {sc.controller!r}: the point-mass loop flies the CTC and the SDC only "
                          "(the VC needs the attitude dynamics of the hi-fi plant)")
-    trim = trim_for(sc)
-    p = pm.pack_pointmass(sc)
-    rl0 = initial_load_position(sc)
-    x = pm.pack_state(sc.initial.r_vehicles, sc.initial.v_vehicles, rl0, np.zeros(3))
-    rv, vv, rl, vl = pm.unpack_state(x)
-    cog0 = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
+    trim, p, x, cog0, link_params = initial_conditions(sc)
     ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
-    link_params = sc.link if sc.sim.pointmass_link else LinkParams(delay=0.0)
     if controller is not None:
         ctrl = controller
     elif sc.controller == "sdc":

@@ -15,7 +15,10 @@ def test_exact_discretisation_matches_van_loan(h, L):
     Phi, Qd = wind.transverse_step_matrices_reference(h, L)
     Lc = np.linalg.cholesky(Qd)
     assert np.allclose([p11, p21, p22], [Phi[0, 0], Phi[1, 0], Phi[1, 1]], rtol=1e-12, atol=0)
-    assert Phi[0, 1] == pytest.approx(0.0, abs=1e-15)
+    # Phi[0, 1] is zero analytically. expm (scaling and squaring) is accurate to a few tens of
+    # ulps of the order-one entries of the squared intermediates, whatever the final entry
+    # (scipy 1.17.1 gives 2.4e-15 = 11 ulps for h = 5 s, L = 2 m): not to the last bit
+    assert abs(Phi[0, 1]) <= 64 * np.finfo(float).eps
     assert np.allclose([l11, l21, l22], [Lc[0, 0], Lc[1, 0], Lc[1, 1]], rtol=1e-9, atol=0)
 
 

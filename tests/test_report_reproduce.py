@@ -167,8 +167,11 @@ def test_cli_reproduce(tmp_path, capsys):
                  "--t-final", "2", "--workers", "1", "--no-html", "--no-csv", "--paper-only"])
     assert code == 0
     captured = capsys.readouterr()
-    assert "tc1-ctc-quintic" in captured.out and "[6/6]" in captured.err
+    # the 6 paper runs and the 8 ladder rungs go through one pool and one progress count
+    assert "tc1-ctc-quintic" in captured.out and "[14/14]" in captured.err
     assert "sdc" not in captured.out and not (tmp_path / "tables" / "sdc_vs_vc.md").exists()
+    # the ladder's runs write no series: only the paper's runs do
+    assert not list((tmp_path / "series").glob("*rung*"))
     assert not (tmp_path / "report.html").exists()
     assert (tmp_path / "tables" / "table3_quintic.md").exists()
     assert not list((tmp_path / "series").glob("*.csv"))

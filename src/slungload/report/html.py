@@ -210,7 +210,8 @@ def _summary_html(tables) -> str:
                          f"<td>{_e(col.heading)}</td><td class=\"num paper\">{_e(paper.cell(row.indicator, col.key).text)}</td>"]
                 for t in group:
                     c = t.cell(row.indicator, col.key)
-                    cells.append(f"<td class=\"num ours\">{_e(c.ours_text())}</td>"
+                    cls = "num ours" + (" failed" if c.ours.flag == "failed" else "")
+                    cells.append(f"<td class=\"{cls}\">{_e(c.ours_text())}</td>"
                                  f"<td class=num>{_e(format_pct(c.diff_pct))}</td>")
                 rows.append("<tr>" + "".join(cells) + "</tr>")
         out.append(f"<h3>Table {number} ({paper.test_case.upper()}): {_e(paper.title)}</h3>"

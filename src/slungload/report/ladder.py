@@ -1,27 +1,34 @@
 """A realism ladder: the same flight from the design model up to the paper's hi-fi plant.
 
-The paper validates the CTC only in its full high-fidelity set-up. When a faithful
-implementation fails there, the useful question is *which* ingredient breaks it. The ladder
-flies one test case with one controller at increasing realism, one ingredient per rung:
+The paper validates the CTC only in its full high-fidelity set-up. The useful question about
+any failure is *which* ingredient breaks it. The ladder flies one test case with one
+controller at increasing realism, one ingredient per rung, up to the paper's set-up under
+its own reading (rung 4), and then past it, one departure from that reading per rung:
 
     0  design model: point-mass plant, ideal link (no delay), drag on
     1  hi-fi plant, quadratic (kT/kQ) rotors = the flight stack's own model, no noise, no drag,
        no link delay
     2  + sensor noise and frame/load drag
-    3  + blade-element rotors (the paper's plant; ~1.5 % thrust mismatch with kT)
-    4  + 0.04 s delay on the whole input of the cooperative layer (link.mode = "uniform")
-    5  + 0.04 s delay on what the agents exchange only (link.mode = "exchange", the default)
+    3  + blade-element rotors (the paper's plant) with the calibrated inner loop (Assumption 1)
+    4  + 0.04 s delay on the peers' states, the load's state on board: the paper's set-up as
+       its text reads (the shipped default)
+    5  the load's state over the delayed link instead (sensors.payload_source = "link")
+    6  and the delay on the whole input of the cooperative layer (link.mode = "uniform")
+    7  the load over the link and the uncalibrated kT inner loop: the project's old default
 
-Each rung is an ordinary scenario (overrides of the shipped file), so any row can be flown
-again with ``slungload run`` and the listed overrides.
+Each rung is an ordinary scenario (overrides of the shipped file) flown as a
+:class:`~slungload.report.runs.RunPlan`, through the same pool as every other run of the
+report, so any row can be flown again with ``slungload run`` and the listed overrides.
 """
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
+
+from slungload.report.runs import VARIANTS, RunPlan, RunRecord
 
 RUNGS: tuple[tuple[str, str, dict], ...] = (
     ("design model", "point-mass plant, no link delay", {"model": "pointmass"}),
@@ -29,10 +36,15 @@ RUNGS: tuple[tuple[str, str, dict], ...] = (
      {"sim.rotor_model": "quadratic", "sensors.enabled": False, "drag": False, "link.delay": 0.0}),
     ("+ noise, drag", "quadratic rotors, no delay",
      {"sim.rotor_model": "quadratic", "link.delay": 0.0}),
-    ("+ BEMT rotors", "the paper's plant, no delay", {"link.delay": 0.0}),
-    ("+ 0.04 s, uniform", "whole controller input delayed", {"link.mode": "uniform"}),
-    ("+ 0.04 s, exchange", "the paper's set-up (default)", {}),
+    ("+ BEMT rotors", "the paper's plant, calibrated inner loop, no delay", {"link.delay": 0.0}),
+    ("+ 0.04 s on the peers", "the paper's set-up, load state on board (default)", {}),
+    ("load over the link", "the load's state through the delayed link", {"sensors.payload_source": "link"}),
+    ("+ uniform delay", "load over the link, every input delayed",
+     {"sensors.payload_source": "link", "link.mode": "uniform"}),
+    ("old default", "load over the link, uncalibrated kT inner loop",
+     {"sensors.payload_source": "link", "px4.thrust_map": "kt"}),
 )
+PAPER_RUNG = 4  # the paper's set-up under its own reading
 
 
 @dataclass(frozen=True)
@@ -58,37 +70,46 @@ class LadderRow:
                 "cog_dz_end_m": self.cog_dz_end}
 
 
-def _fly(args) -> LadderRow:
-    k, test_case, controller, reference, t_final = args
-    from slungload import load_scenario
-    from slungload.metrics.indicators import compute_indicators
-    from slungload.sim import run
+def _rung_overrides(k: int) -> dict:
+    over = dict(RUNGS[k][2])
+    over.pop("model", None)  # the plan's own field
+    return over
 
-    name, desc, over = RUNGS[k]
-    o = {"controller": controller, "reference.kind": reference, **over}
-    if t_final is not None:
-        o["sim.t_final"] = t_final
-    sc = load_scenario(test_case, **o)
-    res = run(sc)
-    ind = compute_indicators(res)
-    if len(res.t):
-        err = res.r_ref[-1] - res.cog[-1]
-        e_end, dz = float(np.linalg.norm(err)), float(-err[2])
-        t_end = float(res.t[-1])
-    else:
-        e_end = dz = t_end = math.nan
-    return LadderRow(k, name, desc, over, res.end_reason.value, res.message, t_end, ind["t_m"],
-                     ind["zeta_av"], ind["zeta_max"], e_end, dz)
+
+def ladder_plans(test_case: str = "tc1", controller: str = "ctc", reference: str = "quintic",
+                 t_final: float | None = None) -> list[RunPlan]:
+    """One RunPlan per rung, in rung order (tagged ``rung<k>``)."""
+    variant = next(v for v, (c, kz) in VARIANTS.items() if c == controller and kz == 1.0)
+    return [RunPlan(test_case=test_case, variant=variant, reference=reference,
+                    model=RUNGS[k][2].get("model", "hifi"), t_final=t_final,
+                    overrides=tuple(sorted(_rung_overrides(k).items())), tag=f"rung{k}")
+            for k in range(len(RUNGS))]
+
+
+def ladder_rows(records: Sequence[RunRecord]) -> list[LadderRow]:
+    """One row per flown rung plan (records in rung order, as :func:`ladder_plans` made them)."""
+    rows = []
+    for k, rec in enumerate(records):
+        name, desc, over = RUNGS[k]
+        res = rec.result
+        if res is not None and len(res.t):
+            err = res.r_ref[-1] - res.cog[-1]
+            e_end, dz = float(np.linalg.norm(err)), float(-err[2])
+        else:
+            e_end = dz = math.nan
+        nan = math.nan
+        rows.append(LadderRow(k, name, desc, over, rec.end_reason, rec.message, rec.t_end,
+                              rec.indicators.get("t_m", nan), rec.indicators.get("zeta_av", nan),
+                              rec.indicators.get("zeta_max", nan), e_end, dz))
+    return rows
 
 
 def run_ladder(test_case: str = "tc1", controller: str = "ctc", reference: str = "quintic",
                t_final: float | None = None, workers: int = 1) -> list[LadderRow]:
-    """Fly every rung; returns one row per rung, in order."""
-    jobs = [(k, test_case, controller, reference, t_final) for k in range(len(RUNGS))]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            return list(pool.map(_fly, jobs))
-    return [_fly(j) for j in jobs]
+    """Fly every rung (through ``report.reproduce.execute``); one row per rung, in order."""
+    from slungload.report.reproduce import execute
+
+    return ladder_rows(execute(ladder_plans(test_case, controller, reference, t_final), None, workers=workers))
 
 
 def _f(x, d=2):

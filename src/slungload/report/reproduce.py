@@ -171,13 +171,21 @@ def _pool_works(pool: ProcessPoolExecutor) -> bool:
 
 
 def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, write_csv: bool = True,
-            runner: Callable | None = None, progress: Progress | None = None) -> list[RunRecord]:
+            runner: Callable | None = None, progress: Progress | None = None,
+            keep_result: bool | Sequence[bool] = True,
+            write_series: Sequence[bool] | None = None) -> list[RunRecord]:
     """Fly every plan (in a process pool when ``workers`` > 1); records in plan order.
+
+    ``keep_result``: False (for all, or per plan) drops the Result once its indicators are
+    computed, in the worker, so nothing large crosses the pool. ``write_series`` (per plan,
+    default all True): where False, no series file is written.
 
     A run that raises, or whose worker process dies, is recorded as an 'error' run.
     ``runner`` must be picklable when ``workers`` > 1.
     """
     records: dict[int, RunRecord] = {}
+    keep = [bool(keep_result)] * len(plans) if isinstance(keep_result, bool) else [bool(k) for k in keep_result]
+    where = [series_dir if write_series is None or write_series[i] else None for i in range(len(plans))]
 
     def done(i: int, rec: RunRecord) -> None:
         records[i] = rec
@@ -191,7 +199,7 @@ def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, 
     n_workers = min(workers, len(flyable))
     if n_workers <= 1:
         for i in flyable:
-            done(i, fly(plans[i], series_dir, write_csv=write_csv, runner=runner))
+            done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i]))
     else:
         # the longest runs first, so that no worker is left with a long one at the end
         order = sorted(flyable, key=lambda i: -(plans[i].t_final or 0.0))
@@ -201,10 +209,11 @@ def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, 
             if progress is not None:
                 progress.note("worker processes could not start; flying every run in this process")
             for i in flyable:
-                done(i, fly(plans[i], series_dir, write_csv=write_csv, runner=runner))
+                done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i]))
             return [records[i] for i in range(len(plans))]
         try:
-            futures = {pool.submit(fly, plans[i], series_dir, write_csv=write_csv, runner=runner): i
+            futures = {pool.submit(fly, plans[i], where[i], write_csv=write_csv, runner=runner,
+                                   keep_result=keep[i]): i
                        for i in order}
             pending = set(futures)
             while pending:
@@ -251,6 +260,8 @@ class ReproductionReport:
     files: list = field(default_factory=list)
     html: Path | None = None
     extra_sections: list = field(default_factory=list)  # (anchor id, title, html) shown before the summary
+    headline: list = field(default_factory=list)  # readings.HeadlineRow per reference
+    readings: list = field(default_factory=list)  # readings.ReadingRow per (reference, reading)
 
     @property
     def failed(self) -> list[RunRecord]:
@@ -407,9 +418,13 @@ def _runs_dataframe(records: Sequence[RunRecord]):
 
 
 def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: dict, *,
-                 html: bool = True, ladder: bool = False, ladder_workers: int = 1,
-                 ladder_t_final: float | None = None) -> ReproductionReport:
-    """Tables, figures, summaries and report.html from finished runs (no simulation here)."""
+                 html: bool = True, ladder_records: Sequence[RunRecord] | None = None,
+                 readings_records: Sequence[RunRecord] | None = None) -> ReproductionReport:
+    """Tables, figures, summaries and report.html from finished runs (no simulation here).
+
+    ``ladder_records``: the realism ladder's runs (``ladder.ladder_plans`` order);
+    ``readings_records``: the readings table's runs (``readings.reading_plans``).
+    """
     from slungload import load_scenario
     from slungload.report import tables as T
     from slungload.report.beyond import beyond_html, beyond_markdown, beyond_rows
@@ -454,18 +469,39 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
 
     report.figures = make_figures(report, out / "figures")
-    if ladder:
-        from slungload.report.ladder import ladder_html, ladder_markdown, run_ladder
+    import pandas as pd
 
-        lad_ref = "quintic" if "quintic" in settings["references"] else settings["references"][0]
-        rows = run_ladder("tc1", "ctc", lad_ref, t_final=ladder_t_final, workers=ladder_workers)
-        _write(out / "tables" / "ctc_ladder.md", ladder_markdown(rows, "tc1", "ctc", lad_ref), files)
-        import pandas as pd
+    from slungload.report import readings as R
 
+    if report.record("tc1", "ctc", settings["references"][0]) is not None:
+        heads = R.headline_rows(report.record, settings["references"])
+        _write(out / "tables" / "headline_claim.md", R.headline_markdown(heads), files)
+        pd.DataFrame([h.as_dict() for h in heads]).to_csv(out / "tables" / "headline_claim.csv", index=False)
+        files.append(out / "tables" / "headline_claim.csv")
+        report.headline = heads
+        report.extra_sections.append(("headline", "The paper's headline claim, checked on the same runs",
+                                      R.headline_html(heads)))
+    if readings_records:
+        rows = R.readings_rows(readings_records)
+        _write(out / "tables" / "readings.md", R.readings_markdown(rows), files)
+        pd.DataFrame([r.as_dict() for r in rows]).to_csv(out / "tables" / "readings.csv", index=False)
+        files.append(out / "tables" / "readings.csv")
+        report.readings = rows
+        report.extra_sections.append(("readings", "How the verdict depends on the reading of the paper",
+                                      R.readings_html(rows)))
+    if ladder_records:
+        from slungload.report.ladder import ladder_html, ladder_markdown, ladder_rows
+
+        plan = ladder_records[0].plan
+        lad = (plan.test_case, plan.controller, plan.reference)
+        rows = ladder_rows(ladder_records)
+        _write(out / "tables" / "ctc_ladder.md", ladder_markdown(rows, *lad), files)
         pd.DataFrame([r.as_dict() for r in rows]).to_csv(out / "tables" / "ctc_ladder.csv", index=False)
         files.append(out / "tables" / "ctc_ladder.csv")
-        report.extra_sections.append(("ladder", "Where the faithful CTC breaks: a realism ladder",
-                                      ladder_html(rows, "tc1", "ctc", lad_ref)))
+        report.extra_sections.append(("ladder", "The CTC from the design model to the paper's set-up and past it: "
+                                      "a realism ladder", ladder_html(rows, *lad)))
+    order = ("headline", "readings", "ladder", "beyond")  # findings about the paper first, then beyond it
+    report.extra_sections.sort(key=lambda sec: order.index(sec[0]) if sec[0] in order else len(order))
     if html:
         report.html = write_report(report, out / "report.html")
     return report
@@ -475,7 +511,8 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
               references: str | Iterable[str] = REFERENCE_KINDS, workers: int | None = None,
               progress: bool = True, *, t_final: float | None = None, overrides: dict | None = None,
               write_csv: bool = True, html: bool = True, runner: Callable | None = None,
-              stream: TextIO | None = None, ladder: bool = False, beyond: bool = True) -> ReproductionReport:
+              stream: TextIO | None = None, ladder: bool = False, beyond: bool = True,
+              readings: bool = False) -> ReproductionReport:
     """Fly the paper's runs and write its tables and figures into ``out_dir``.
 
     Parameters
@@ -494,8 +531,10 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``);
         picklable when workers > 1
     stream : text stream for progress (default stderr)
-    ladder : bool  also fly the realism ladder of the CTC (report/ladder.py; 6 more TC1 runs)
+    ladder : bool  also fly the realism ladder of the CTC (report/ladder.py; 8 more TC1 runs)
     beyond : bool  also fly the SDC (not in the paper) on both test cases, every reference
+    readings : bool  also fly the readings table (report/readings.py: 16 readings x CTC and VC on
+        TC1, every reference; hi-fi plant only)
     """
     refs = parse_references(references)
     if workers is None:
@@ -506,14 +545,33 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     settings = _settings(plans, model, quick, refs, workers, overrides)
-    prog = Progress(plans, min(workers, max(1, sum(p.available for p in plans))), stream=stream, enabled=progress)
-    prog.start(model)
-    records = execute(plans, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog)
-    if ladder and progress:
-        print("reproduce: flying the CTC realism ladder (6 TC1 runs) ...", file=stream if stream is not None else sys.stderr)
     lad_t = t_final if t_final is not None else (QUICK_T_FINAL["tc1"] if quick else None)
-    report = build_report(records, out, settings, html=html, ladder=ladder, ladder_workers=workers,
-                          ladder_t_final=lad_t)
+    extra: dict[str, list[RunPlan]] = {}
+    if ladder:
+        from slungload.report.ladder import ladder_plans
+
+        extra["ladder"] = ladder_plans("tc1", "ctc", "quintic" if "quintic" in refs else refs[0], t_final=lad_t)
+    if readings and model == "hifi":
+        from slungload.report.readings import reading_plans
+
+        extra["readings"] = reading_plans("tc1", refs, model=model, t_final=lad_t)
+    # one pool for every run: the paper's (with their series), the ladder's and the readings'
+    every = plans + [p for ps in extra.values() for p in ps]
+    kind = ["paper"] * len(plans) + [w for w, ps in extra.items() for _p in ps]
+    prog = Progress(every, min(workers, max(1, sum(p.available for p in every))), stream=stream, enabled=progress)
+    prog.start(model)
+    if extra:
+        prog.note(f"of which the paper's and the SDC's: {len(plans)}; " +
+                  ", ".join(f"the {k}: {len(v)} TC1 runs" for k, v in extra.items()))
+    flown = execute(every, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog,
+                    keep_result=[k != "readings" for k in kind], write_series=[k == "paper" for k in kind])
+    records = flown[:len(plans)]
+    by_what, k = {}, len(plans)
+    for what, ps in extra.items():
+        by_what[what] = flown[k:k + len(ps)]
+        k += len(ps)
+    report = build_report(records, out, settings, html=html, ladder_records=by_what.get("ladder"),
+                          readings_records=by_what.get("readings"))
     if progress:
         print(f"reproduce: wrote {out} ({len(report.figures)} figures, {len(report.tables)} tables"
               f"{', report.html' if report.html else ''}) in {_clock(prog.elapsed())}",
@@ -548,7 +606,9 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--paper-only", action="store_true",
                    help="fly only the paper's runs (skip the SDC, which is not in the paper)")
     p.add_argument("--no-ladder", action="store_true",
-                   help="skip the CTC realism ladder (6 extra TC1 runs, design model -> paper's set-up)")
+                   help="skip the CTC realism ladder (8 extra TC1 runs, design model -> paper's set-up -> past it)")
+    p.add_argument("--no-readings", action="store_true",
+                   help="skip the readings table (16 readings of the paper x CTC, VC on TC1 per reference)")
     p.set_defaults(func=cmd_reproduce)
     return p
 
@@ -559,7 +619,7 @@ def cmd_reproduce(args) -> int:
     report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
                        workers=args.workers, progress=True, t_final=args.t_final,
                        write_csv=not args.no_csv, html=not args.no_html, ladder=not args.no_ladder,
-                       beyond=not args.paper_only)
+                       beyond=not args.paper_only, readings=not args.no_readings)
     print(report.summary_text())
     if report.html is not None:
         print(f"report: {report.html}", file=sys.stderr)

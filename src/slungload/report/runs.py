@@ -68,6 +68,8 @@ class RunPlan:
     model : str  'hifi' or 'pointmass'
     t_final : float or None  [s]  overrides ``sim.t_final`` (None: the scenario file's)
     overrides : tuple of (dotted path, value)  further scenario overrides, applied last
+    tag : str  appended to the name, to tell apart plans that differ only in their overrides
+        (the readings table, the realism ladder)
     """
 
     test_case: str
@@ -76,6 +78,7 @@ class RunPlan:
     model: str = "hifi"
     t_final: float | None = None
     overrides: tuple = ()
+    tag: str = ""
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -95,8 +98,8 @@ class RunPlan:
 
     @property
     def name(self) -> str:
-        """File-name-safe run name, e.g. ``tc1-ctc-0.8kz-quintic``."""
-        return f"{self.test_case}-{self.variant}-{self.reference}"
+        """File-name-safe run name, e.g. ``tc1-ctc-0.8kz-quintic`` (``-<tag>`` when tagged)."""
+        return f"{self.test_case}-{self.variant}-{self.reference}" + (f"-{self.tag}" if self.tag else "")
 
     @property
     def label(self) -> str:
@@ -250,7 +253,7 @@ def _error_record(plan: RunPlan, exc: BaseException, t_final: float, wall0: floa
 
 
 def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool = True,
-        runner: Callable | None = None) -> RunRecord:
+        runner: Callable | None = None, keep_result: bool = True) -> RunRecord:
     """Fly ``plan`` and reduce it to a :class:`RunRecord`; never raises for a bad run.
 
     Parameters
@@ -259,6 +262,8 @@ def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool 
     series_dir : path or None  where to write ``<name>.parquet`` (and ``.csv``); None: nowhere
     write_csv : bool  also write the time series as CSV
     runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``)
+    keep_result : bool  keep the Result in the record (False: indicators only, for tables of
+        many runs; nothing large crosses the process pool)
     """
     wall0 = time.perf_counter()
     try:
@@ -289,6 +294,8 @@ def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool 
             f"indicators failed: {type(exc).__name__}: {exc}"
     if series_dir is not None and t.size:
         record.files = _write_series(result, Path(series_dir) / plan.name, write_csv)
+    if not keep_result:
+        record.result = None
     record.wall_time = time.perf_counter() - wall0
     return record
 

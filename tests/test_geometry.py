@@ -12,7 +12,7 @@ from slungload.scenario.spec import G0, ScenarioError
 def test_tc1_matches_paper_printed_digits():
     tr = trim_for(load_scenario("tc1"))
     p = tr.coefficients
-    # Section 3.3 prints magnitudes; design-model.md restores the signs (+ - + - + from p4 down).
+    # Section 3.3 prints magnitudes; docs/design-model.md restores the signs (+ - + + - from p4 down).
     np.testing.assert_allclose(np.abs(p), [1.69e14, 3.38e13, 5.07e12, 1.352e12, 6.76e10], rtol=5e-3)
     assert np.sign(p).tolist() == [-1, 1, 1, -1, 1]
     real = np.sort(tr.roots[np.abs(tr.roots.imag) < 1e-9].real)

@@ -1,6 +1,6 @@
 """Time-scale analysis: the paper's predicted spectra and the true coupled closed loop.
 
-The paper sizes the gains from two 6x6 matrices (Appendix B):
+The paper sizes the gains from two 6x6 matrices (Appendix B; docs/design-model.md):
     slow  H  = [[0, I], [-K_ρ, -K_σ]]        (A17), the reduced (degenerate) CoG dynamics
     fast  H̄ = [[0, I], [-K_δ, -K_ε]]        (A19), the boundary layer, per vehicle
 They are predictions. The closed loop actually flown is the design-model plant (three point

@@ -1,5 +1,5 @@
 """The Cooperative Transportation Controller (CTC), equations (31)-(38), signs as restored in
-design-model.md.
+docs/design-model.md.
 
 For vehicle i (j the other one), with the error variables (11)-(22)::
 

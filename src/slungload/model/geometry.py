@@ -1,6 +1,6 @@
 """Lemma 1: the desired formation geometry, loaded cable length and trim (Appendix A).
 
-All equations as restored in design-model.md; equation numbers are the paper's.
+All equations as restored in docs/design-model.md; equation numbers are the paper's.
 """
 from __future__ import annotations
 

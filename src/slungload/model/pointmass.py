@@ -1,4 +1,5 @@
-"""The design-model plant: two vehicles and the load as three point masses, equations (2)-(8).
+"""The design-model plant: two vehicles and the load as three point masses, equations (2)-(8)
+(docs/design-model.md).
 
 State x (18,) = [r_1, v_1, r_2, v_2, r_l, v_l] (NED, m and m/s); input u (2, 3): thrust force of
 each vehicle [N]. Cables are Hooke springs with optional damping C, unilateral (a cable cannot

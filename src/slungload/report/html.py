@@ -123,7 +123,7 @@ def _checkpoints_html(rows) -> str:
         f"<td class=\"num ours\">{_e(format_quantity(r['ours']))}</td><td class=num>{_e(format_scalar(r['max_abs_diff']))}</td>"
         f"<td class=num>{_e(format_scalar(r['rel_diff']))}</td><td>{_e(checkpoint_note(r))}</td></tr>" for r in rows)
     return (f"<div class=scroll><table>{head}{body}</table></div><p class=note>Section 3.3's signs are restored "
-            f"from design-model.md ('Checkpoints'); the text extraction of the paper lost every minus sign.</p>")
+            f"as in docs/design-model.md; the text extraction of the paper lost every minus sign.</p>")
 
 
 def _self_check_html() -> str:

@@ -9,8 +9,8 @@ printed decimals. Keeping the text keeps trailing zeros ("0.140") and so the pri
 precision, which the self-consistency check (:func:`printed_relative_consistent`) needs.
 
 Section 3.3's numbers come from a text extraction that lost every minus sign. The signs
-here are restored from /work/shared/reference/design-model.md ("Checkpoints"), and each
-quantity whose sign was restored says so (``PaperQuantity.sign_restored``).
+here are restored as in docs/design-model.md ("Printed numbers the project checks"), and
+each quantity whose sign was restored says so (``PaperQuantity.sign_restored``).
 """
 from __future__ import annotations
 
@@ -281,7 +281,7 @@ SECTION_3_3 = (
     PaperQuantity("d_bar_x", "d̄_x1 = d̄_x2", 0.0, "m", "0"),
     PaperQuantity("d_bar_y1", "d̄_y1", -5.0, "m", "5", True, "d̄_1 = -a/2 (Lemma 1)"),
     PaperQuantity("d_bar_y2", "d̄_y2", 5.0, "m", "5"),
-    # (26), in the convention of design-model.md (p4 = 4K² > 0); the paper prints the same
+    # (26), in the convention of docs/design-model.md (p4 = 4K² > 0); the paper prints the same
     # magnitudes with the opposite overall sign.
     PaperQuantity("p0", "p0", -1.69e14, "N² m²", "1.69 · 10^14", True, "p0 = -K²L²|a|²"),
     PaperQuantity("p1", "p1", 3.38e13, "N² m", "3.38 · 10^13", True, "p1 = 2K²L|a|²"),

@@ -431,7 +431,7 @@ def checkpoint_markdown(rows) -> str:
         note = checkpoint_note(r)
         out.append(f"| {r['symbol']} | {r['unit']} | {format_quantity(r['paper'])} | {format_quantity(r['ours'])} | "
                    f"{format_scalar(r['max_abs_diff'])} | {format_scalar(r['rel_diff'])} | {_md_escape(note)} |")
-    out += ["", "Signs of Section 3.3 are restored from design-model.md ('Checkpoints'): the text "
+    out += ["", "Signs of Section 3.3 are restored as in docs/design-model.md: the text "
                 "extraction of the paper lost every minus sign.", ""]
     return "\n".join(out)
 

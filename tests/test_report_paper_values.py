@@ -11,7 +11,8 @@ from slungload.report.paper_values import (
     paper_self_check, parse_cell, quantity, relative_pct_bounds,
 )
 
-PAPER_TXT = Path("/work/shared/reference/paper.txt")
+# Section 3.3 of the paper with its tables (CC BY 4.0), kept in the repository so these checks run everywhere
+PAPER_TXT = Path(__file__).parent / "data" / "paper_section_3_3.txt"
 
 
 # --------------------------------------------------------------------------- typed in from the paper
@@ -81,8 +82,6 @@ def test_parse_cell_refuses_garbage():
 
 # --------------------------------------------------------------------------- against paper.txt
 def _paper_text() -> str:
-    if not PAPER_TXT.exists():
-        pytest.skip("paper.txt not available")
     return PAPER_TXT.read_text(encoding="utf-8")
 
 

@@ -240,7 +240,7 @@ def is_regular_polygon(offsets, rtol: float = 1e-12) -> bool:
         return False
     ang = np.sort(np.arctan2(s[:, 1], s[:, 0]))
     gaps = np.diff(np.append(ang, ang[0] + 2 * np.pi))
-    return bool(np.all(np.abs(gaps - 2 * np.pi / n) <= 1e3 * rtol))
+    return bool(np.all(np.abs(gaps - 2 * np.pi / n) <= 1e2 * rtol))
 
 
 # --------------------------------------------------------------------------- the equilibrium
@@ -265,6 +265,8 @@ def _analytic_centre(U, b, lam0):
     A = Q.T @ U  # (r, N)
     beta = Q.T @ b
     mu = Q.T @ lam0
+    if not np.all(A.T @ mu > 0.0):  # warm start outside the cone: restart from λ = -(N/W) e3,
+        mu = Q.T @ np.array([0.0, 0.0, U.shape[1] / b[2]])  # inside it (every cable pulls up)
     for _ in range(100):
         y = A.T @ mu  # û_i·λ > 0
         grad = beta - A @ (1.0 / y)
@@ -389,3 +391,19 @@ def solve_regular_formation(n: int, radius: float, m, ml: float, K: float, L: fl
     """:func:`solve_formation` on :func:`regular_polygon_offsets` (n, radius, phase)."""
     return solve_formation(regular_polygon_offsets(n, radius, phase), m, ml, K, L, g, yaw=yaw,
                            method="regular", field="formation.radius")
+
+
+def formation_for(scenario, offsets=None) -> FormationTrim:
+    """The formation trim of a scenario's vehicles, load and cable.
+
+    offsets : slots (N, 2) [m]; default today's two-vehicle layout, Lemma 1's ∓a/2 from
+    ``formation.a`` (so this is :func:`geometry.trim_for` for N = 2).
+    """
+    field = FIELD
+    if offsets is None:
+        a = np.asarray(scenario.formation.a, dtype=float)
+        if not 0 < np.hypot(a[0], a[1]) < 2 * scenario.cable.length:
+            raise ScenarioError("formation.a", a.tolist(), f"|a| must lie in (0, 2L) = (0, {2 * scenario.cable.length:g}) m")
+        offsets, field = pair_offsets(a), "formation.a"
+    return solve_formation(offsets, scenario.vehicle.mass, scenario.payload.mass, scenario.cable.stiffness,
+                           scenario.cable.length, field=field)

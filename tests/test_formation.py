@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 from slungload import load_scenario
 from slungload.model import pointmass as pm
 from slungload.model import pointmass_n as pn
-from slungload.model.formation import (is_regular_polygon, pair_offsets, plumb_line_margin,
+from slungload.model.formation import (formation_for, is_regular_polygon, pair_offsets, plumb_line_margin,
                                        regular_polygon_offsets, solve_formation, solve_regular_formation)
 from slungload.model.geometry import solve_trim, trim_for
 from slungload.scenario.spec import G0, ScenarioError
@@ -94,14 +94,6 @@ def test_pair_equals_lemma1_to_its_conditioning(q, method):
     np.testing.assert_allclose(tr.u_bar, ref.u_bar, rtol=0, atol=tol_T + 16 * eps * np.abs(ref.u_bar).max())
     np.testing.assert_allclose(tr.euler, ref.euler, rtol=0, atol=2 * tol_T / np.linalg.norm(ref.u_bar[0]) + 1e-14)
     np.testing.assert_allclose(tr.Sigma_d, ref.Sigma_d, rtol=0, atol=q["ml"] * tol_x * (1 + 2 * q["m"] / q["ml"]))
-
-
-def test_pair_layout_matches_scenario_trim():
-    """The scenario's Lemma 1 (trim_for) and the formation of its slots are one trim."""
-    ref = trim_for(SC)
-    tr = solve_formation(pair_offsets(SC.formation.a), M_V, M_L, K, L)
-    np.testing.assert_array_equal(tr.L_bar, [ref.L_bar, ref.L_bar])
-    np.testing.assert_allclose(tr.u_bar, ref.u_bar, rtol=0, atol=4 * K * np.spacing(ref.L_bar))
 
 
 # --------------------------------------------------------------------------- equilibrium
@@ -365,3 +357,13 @@ def test_energy_conserved_to_the_integrators_order():
     order = np.log2(np.array(errs[:-1]) / errs[1:])
     assert np.all(order > 3.7), order
     assert errs[-1] < 1e-9 * P.total_mass * G0 * L
+
+
+def test_formation_for_a_scenario_is_its_lemma1_trim():
+    ref = trim_for(SC)
+    tr = formation_for(SC)
+    np.testing.assert_array_equal(tr.L_bar, [ref.L_bar] * 2)
+    np.testing.assert_allclose(tr.d_bar, ref.d_bar, rtol=0, atol=1e-14 * L)
+    np.testing.assert_allclose(tr.u_bar, ref.u_bar, rtol=0, atol=4 * K * np.spacing(ref.L_bar))
+    quad = formation_for(SC, regular_polygon_offsets(4, 5.0))
+    assert quad.n == 4 and quad.method == "regular"

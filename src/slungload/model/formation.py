@@ -163,7 +163,8 @@ def _as_offsets(offsets, field: str) -> np.ndarray:
             raise ScenarioError(field, s.tolist(), "slots are horizontal offsets: the third column must be 0")
         s = s[:, :2].copy()
     if not N_MIN <= s.shape[0] <= N_MAX:
-        raise ScenarioError(field, s.tolist(), f"the number of vehicles must lie in [{N_MIN}, {N_MAX}], got {s.shape[0]}")
+        raise ScenarioError(field, s.tolist(),
+                            f"the number of vehicles must lie in [{N_MIN}, {N_MAX}], got {s.shape[0]}")
     return s
 
 
@@ -403,7 +404,8 @@ def formation_for(scenario, offsets=None) -> FormationTrim:
     if offsets is None:
         a = np.asarray(scenario.formation.a, dtype=float)
         if not 0 < np.hypot(a[0], a[1]) < 2 * scenario.cable.length:
-            raise ScenarioError("formation.a", a.tolist(), f"|a| must lie in (0, 2L) = (0, {2 * scenario.cable.length:g}) m")
+            raise ScenarioError("formation.a", a.tolist(),
+                                f"|a| must lie in (0, 2L) = (0, {2 * scenario.cable.length:g}) m")
         offsets, field = pair_offsets(a), "formation.a"
     return solve_formation(offsets, scenario.vehicle.mass, scenario.payload.mass, scenario.cable.stiffness,
                            scenario.cable.length, field=field)

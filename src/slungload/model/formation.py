@@ -1,8 +1,8 @@
 """Formation geometry and trim for N = 2..8 vehicles: Lemma 1 generalised.
 
 Slot i is the horizontal offset s_i = [s_x, s_y] (NED north, east) [m] of vehicle i from the
-load. At trim the load hangs at rest under N Hooke cables (8) of unstretched length L and
-stiffness K; vehicle i sits at p_i = [s_i, -h_i] from the load (h_i > 0: above it), so its
+load. At trim the load hangs at rest under N cables (8) of unstretched length L and
+stiffness K (at rest a damper C carries nothing); vehicle i sits at p_i = [s_i, -h_i] from the load (h_i > 0: above it), so its
 cable has the loaded length ℓ_i = L + T_i/K = |p_i| and the tension T_i.
 
 Equilibrium of the load (5) at rest, û_i = p_i/ℓ_i the unit vector load -> vehicle:

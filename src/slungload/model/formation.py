@@ -2,8 +2,9 @@
 
 Slot i is the horizontal offset s_i = [s_x, s_y] (NED north, east) [m] of vehicle i from the
 load. At trim the load hangs at rest under N cables (8) of unstretched length L and
-stiffness K (at rest a damper C carries nothing); vehicle i sits at p_i = [s_i, -h_i] from the load (h_i > 0: above it), so its
-cable has the loaded length ℓ_i = L + T_i/K = |p_i| and the tension T_i.
+stiffness K (at rest a damper C carries nothing); vehicle i sits at p_i = [s_i, -h_i] from
+the load (h_i > 0: above it), so its cable has the loaded length ℓ_i = L + T_i/K = |p_i| and
+the tension T_i.
 
 Equilibrium of the load (5) at rest, û_i = p_i/ℓ_i the unit vector load -> vehicle:
 

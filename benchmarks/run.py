@@ -339,7 +339,7 @@ def _time_blocks(which, reps, x, xd, meas, eta, r_s, c, s, gyro, dgyro, sp_, sn,
             fb.measure(x[0:3], x[3:6], x[6:10], x[10:13], xd[3:6], xd[10:13], eta, r_s, True, meas)
             acc += meas[0]
         elif which == 1:
-            fb.stack_inner(t, meas, c, s, gyro, dgyro, sp_, sn, mix, B_n, cmd[0])
+            fb.stack_inner(t, meas, c, s, gyro, dgyro, sp_, sn, mix, B_n, x[13:21], cmd[0])
             acc += cmd[0, 0]
         elif which == 2:
             fb.stack_outer(t, meas, fb.SP_THRUST, spv, c, s)

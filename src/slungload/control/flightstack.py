@@ -33,6 +33,26 @@ the velocity integrator starts at the acceleration that produces the trim thrust
 horizontal part balances the cable's pull), as after a converged hover. Both controllers use
 the same flight stack, so the same treatment.
 
+Thrust map (``px4.thrust_map``, Assumption 1: the inner loop delivers the commanded force).
+The allocator's outputs are rotor thrusts in PX4's units, ``u_j = T_j / T_max,j``. ``"kt"``
+turns them into speeds by the paper's control model, ``Omega_j = Omega_max sqrt(u_j)``; on the
+BEMT plant that delivers 1.56 % too little thrust in hover. ``"stand"`` inverts the thrust
+curve the plant's own coaxial pair gives on a simulated thrust stand
+(:mod:`slungload.control.thrust_curve`), ``Omega_j = Omega_max sqrt(u_j / kappa)``.
+``"stand_rpm"`` (default) adds a collective trim closed on the rotor speeds the ESCs report
+(ESC RPM telemetry; the plant's shaft speeds, noise-free): each call compares the thrust the
+stand's curve gives at the reported speeds, ``kappa sum_j B_n[T, j] (Omega_j / Omega_max)^2``,
+with the thrust asked for one motor lag earlier (the allocated collective through the motor's
+own first-order lag), and integrates the difference into the collective with time constant
+``px4.thrust_trim_tau``. It removes what a static map cannot: with the paper's sensor noise the
+outputs jitter (~15 % of hover, mostly the roll/pitch rate loops), and ``sqrt`` of a jittering
+output, smoothed by the motor lag and squared again by the rotor, averages ~0.3 % less thrust
+than the mean output asks (Jensen's inequality). The trim sees only the rotors, never the
+accelerometer, so it cannot take the cable's pull (or any other external force) for a thrust
+error; PX4's hover-thrust estimator would (docs/flight-stack.md, "Thrust map"). Frozen while
+the allocator cuts the collective (saturation), limited to ``THRUST_TRIM_LIMIT``; without
+telemetry (``rotor_speed=None``) it holds its value.
+
 Air density: the thrust scale T_full = gamma sum_j kT_j Omega_max^2 needs gamma = rho / rho_ref;
 by default the ISA value at the vehicle's initial altitude (an air-data estimate), constant
 during the run (altitude changes by metres).
@@ -51,6 +71,8 @@ from slungload.control.interfaces import (PositionSetpoint, RotorCommand, Thrust
 from slungload.scenario.spec import G0, Scenario, ScenarioError
 
 _SAT_EPS = 1e-6  # normalised torque below which an axis counts as fully allocated
+THRUST_TRIM_LIMIT = 0.02  # |trim| of "stand_rpm" [normalised thrust] (6 % of the tc1 hover thrust)
+THRUST_MAPS = {"kt": 0, "stand": 1, "stand_rpm": 2}  # px4.thrust_map -> code (the compiled twin's SC_THRUST_MAP)
 
 
 def density_ratio_at(scenario: Scenario, z_ned: float) -> float:
@@ -76,10 +98,12 @@ class PX4FlightStack:
     trim_force : ndarray, shape (3,), optional  [N]  thrust force that holds the vehicle in the
         initial hover; default Lemma 1's ``u_bar[vehicle_index]``. Sets the hover thrust and the
         initial integrator (see the module docstring). A lone vehicle: ``(0, 0, -m g)``.
+    rotor_model : str, optional  'bemt' or 'quadratic': the plant rotors the thrust stand measures
+        (``px4.thrust_map`` "stand", "stand_rpm"); default ``sim.rotor_model``
     """
 
     def __init__(self, scenario: Scenario, vehicle_index: int = 0, *, density_ratio: float | None = None,
-                 trim_force=None):
+                 trim_force=None, rotor_model: str | None = None):
         nv = scenario.n_vehicles
         if not 0 <= vehicle_index < nv:
             raise ScenarioError("vehicle_index", vehicle_index, f"must lie in [0, {nv - 1}]")
@@ -89,6 +113,17 @@ class PX4FlightStack:
         z0 = float(scenario.initial.r_vehicles[vehicle_index, 2])
         gamma = density_ratio_at(scenario, z0) if density_ratio is None else float(density_ratio)
         self.allocation = Allocation.from_scenario(scenario, gamma)
+        self.thrust_map = prm.thrust_map
+        if prm.thrust_map == "kt":
+            self.thrust_curve = None
+            self.kappa = 1.0
+        else:
+            from slungload.control.thrust_curve import stand_curve
+
+            self.thrust_curve = stand_curve(scenario, gamma, rotor_model or scenario.sim.rotor_model)
+            self.kappa = self.thrust_curve.kappa  # pair thrust on the stand / gamma (kT_up + kT_down) Omega^2
+        self._alpha_motor = 1.0 - math.exp(-1.0 / (prm.rate_loop_hz * scenario.motor.tau))  # exact ZOH lag
+        self._alpha_trim = 1.0 / (prm.rate_loop_hz * prm.thrust_trim_tau)
         if trim_force is None:
             from slungload.model.geometry import trim_for
 
@@ -158,6 +193,11 @@ class PX4FlightStack:
         self.torque_setpoint = np.zeros(3)  # normalised, after the yaw low-pass
         self.outputs = np.full(self.allocation.mix.shape[0], self.collective_thrust)
         self.allocated = np.zeros(4)
+        self.thrust_trim = 0.0  # "stand_rpm" collective trim [normalised thrust]
+        self._thr_ref = math.nan  # thrust asked for, through the motor lag (NaN: no telemetry yet)
+        self._thr_asked = math.nan  # allocated collective minus the trim, last call
+        self._thr_cut = False  # the allocator cut the collective at the last call
+        self.delivered_thrust = math.nan  # stand curve at the reported rotor speeds [normalised]
 
     @property
     def thrust_force_setpoint(self) -> np.ndarray:
@@ -211,8 +251,12 @@ class PX4FlightStack:
         self.collective_thrust = float(collective_thrust)
 
     # ------------------------------------------------------------------ inner loop
-    def update_inner(self, t: float, meas: VehicleMeasurement) -> RotorCommand:
-        """Attitude + rate control + allocation at ``rate_loop_hz`` -> rotor-speed commands."""
+    def update_inner(self, t: float, meas: VehicleMeasurement, rotor_speed=None) -> RotorCommand:
+        """Attitude + rate control + allocation at ``rate_loop_hz`` -> rotor-speed commands.
+
+        rotor_speed : ndarray, shape (n_rotors,), optional  [rad/s]  the shaft speeds the ESCs
+            report now (telemetry), used by ``thrust_map = "stand_rpm"``; None: the trim holds.
+        """
         prm = self.params
         dt = self._step(t, self._t_inner, self.dt_inner)
         omega = np.asarray(meas.omega_b, dtype=float)
@@ -233,7 +277,9 @@ class PX4FlightStack:
                                                   self._int_lim, self._sat_pos, self._sat_neg, dt)
         self._yaw_torque += self._alpha_yaw * (torque[2] - self._yaw_torque)
         torque[2] = self._yaw_torque
-        control = np.array([torque[0], torque[1], torque[2], self.collective_thrust])
+        if self.thrust_map == "stand_rpm" and rotor_speed is not None:
+            self._update_thrust_trim(np.asarray(rotor_speed, dtype=float))
+        control = np.array([torque[0], torque[1], torque[2], self.collective_thrust + self.thrust_trim])
         u, achieved = self.allocation.allocate(control)
         unallocated = control[:3] - achieved[:3]
         self._sat_pos = unallocated > _SAT_EPS  # the allocator's saturation flags, used next step
@@ -241,7 +287,28 @@ class PX4FlightStack:
         self.torque_setpoint = torque
         self.outputs = u
         self.allocated = achieved
-        return RotorCommand(omega=self.allocation.omega(u))
+        self._thr_asked = achieved[3] - self.thrust_trim
+        self._thr_cut = achieved[3] < control[3] - _SAT_EPS
+        if self.thrust_map == "kt":
+            return RotorCommand(omega=self.allocation.omega(u))
+        return RotorCommand(omega=self.thrust_curve.omega_of_output(u))
+
+    def _update_thrust_trim(self, rotor_speed: np.ndarray) -> None:
+        """"stand_rpm": integrate (thrust asked for one motor lag ago - thrust delivered) into the trim."""
+        om_max, w = self.allocation.omega_max, self.allocation.B_n[3]
+        delivered = 0.0  # stand curve at the reported speeds, normalised collective (summed as the twin sums)
+        for j in range(w.size):
+            r = rotor_speed[j] / om_max
+            delivered += w[j] * (r * r)
+        delivered *= self.kappa
+        self.delivered_thrust = delivered
+        if math.isnan(self._thr_ref):  # first telemetry: nothing asked yet that it should match
+            self._thr_ref = delivered
+            return
+        self._thr_ref += self._alpha_motor * (self._thr_asked - self._thr_ref)  # the motor's lag
+        if not self._thr_cut:  # anti-windup: no growth while the allocator cuts the collective
+            self.thrust_trim = min(max(self.thrust_trim + self._alpha_trim * (self._thr_ref - delivered),
+                                       -THRUST_TRIM_LIMIT), THRUST_TRIM_LIMIT)
 
     @staticmethod
     def _step(t, t_prev, nominal):

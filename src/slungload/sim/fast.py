@@ -42,7 +42,7 @@ import time
 import numpy as np
 
 from slungload.control.ctc import CTCDesign, alpha_tolerance
-from slungload.control.flightstack import PX4FlightStack
+from slungload.control.flightstack import THRUST_MAPS, THRUST_TRIM_LIMIT, PX4FlightStack
 from slungload.control.improved import SwingDampingController
 from slungload.control.reference import (_HOLD_TOLERANCE_FRACTION, QuinticSegment, SCurveSegment, StepSegment,
                                          make_reference)
@@ -115,6 +115,8 @@ def pack_stack(stack: PX4FlightStack) -> tuple[np.ndarray, np.ndarray]:
     c[fb.SC_XY_VEL_MAX], c[fb.SC_Z_VEL_UP], c[fb.SC_Z_VEL_DN] = prm.MPC_XY_VEL_MAX, prm.MPC_Z_VEL_MAX_UP, prm.MPC_Z_VEL_MAX_DN
     c[fb.SC_THR_MIN], c[fb.SC_THR_MAX], c[fb.SC_THR_XY_MARG] = prm.MPC_THR_MIN, prm.MPC_THR_MAX, prm.MPC_THR_XY_MARG
     c[fb.SC_DECOUPLE], c[fb.SC_YAW_WEIGHT] = prm.MPC_ACC_DECOUPLE, prm.MC_YAW_WEIGHT
+    c[fb.SC_THRUST_MAP], c[fb.SC_KAPPA] = THRUST_MAPS[stack.thrust_map], stack.kappa
+    c[fb.SC_ALPHA_MOTOR], c[fb.SC_ALPHA_TRIM], c[fb.SC_TRIM_LIM] = stack._alpha_motor, stack._alpha_trim, THRUST_TRIM_LIMIT
     s = np.zeros(fb.SS_SIZE)
     s[fb.SS_VEL_INT:fb.SS_VEL_INT + 3] = stack._vel_int
     s[fb.SS_T_OUTER] = s[fb.SS_T_INNER] = math.nan  # no update yet
@@ -122,6 +124,8 @@ def pack_stack(stack: PX4FlightStack) -> tuple[np.ndarray, np.ndarray]:
     s[fb.SS_ATT_SP:fb.SS_ATT_SP + 4] = stack.attitude_setpoint
     s[fb.SS_COLLECTIVE] = stack.collective_thrust
     s[fb.SS_YAW_TORQUE] = stack._yaw_torque
+    s[fb.SS_TRIM], s[fb.SS_THR_REF], s[fb.SS_THR_ASKED] = stack.thrust_trim, stack._thr_ref, stack._thr_asked
+    s[fb.SS_THR_CUT] = 1.0 if stack._thr_cut else 0.0
     return c, s
 
 
@@ -339,7 +343,8 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
     ref = pack_reference(sc, cog0, trim.d_bar)
     link_mode, n_ch, link = pack_link(sc.link, nv, sc.sim.controller_dt)
     coop, tol, vc = _coop_state(sc, trim, nv, sc.link)  # run_hifi's SDC sees the scenario's link
-    stacks = [PX4FlightStack(sc, i, trim_force=trim.u_bar[i]) for i in range(nv)]  # its default, solved once
+    stacks = [PX4FlightStack(sc, i, trim_force=trim.u_bar[i], rotor_model=rotor_model or sc.sim.rotor_model)
+              for i in range(nv)]  # trim_force: its default, solved once
     packed = [pack_stack(s) for s in stacks]
     stack_arrays = (np.stack([p[0] for p in packed]), np.stack([p[1] for p in packed]), np.zeros((nv, 2, 3)),
                     np.zeros((nv, 2, 3)), np.zeros((nv, 3), dtype=np.bool_), np.zeros((nv, 3), dtype=np.bool_),

@@ -398,11 +398,17 @@ SC_GYRO, SC_DGYRO = 33, 38  # biquad coefficients (5 each)
 SC_TILT_MAX, SC_DT_OUTER, SC_DT_INNER, SC_ATT_EVERY, SC_ALPHA_ACC, SC_ALPHA_YAW = 43, 44, 45, 46, 47, 48
 SC_HOVER, SC_EFF_MASS, SC_THRUST_FULL, SC_OMEGA_MAX = 49, 50, 51, 52
 SC_XY_VEL_MAX, SC_Z_VEL_UP, SC_Z_VEL_DN, SC_THR_MIN, SC_THR_MAX, SC_THR_XY_MARG = 53, 54, 55, 56, 57, 58
-SC_DECOUPLE, SC_YAW_WEIGHT, SC_SIZE = 59, 60, 61
+SC_DECOUPLE, SC_YAW_WEIGHT = 59, 60
+# thrust map (flightstack.THRUST_MAPS code), kappa, motor-lag and trim gains per call, trim limit
+SC_THRUST_MAP, SC_KAPPA, SC_ALPHA_MOTOR, SC_ALPHA_TRIM, SC_TRIM_LIM, SC_SIZE = 61, 62, 63, 64, 65, 66
+TM_KT, TM_STAND, TM_STAND_RPM = 0, 1, 2  # = flightstack.THRUST_MAPS
 # state of one vehicle's stack (biquad delay lines and saturation flags in their own arrays)
 SS_VEL_INT, SS_ACC_F, SS_ACC_F_SET, SS_T_OUTER = 0, 3, 6, 7  # T_OUTER / T_INNER: NaN = no update yet
 SS_THR_SP, SS_ATT_SP, SS_COLLECTIVE, SS_T_INNER = 8, 11, 15, 16
-SS_OMEGA_PREV, SS_RATE_INT, SS_YAW_TORQUE, SS_N_INNER, SS_RATE_SP, SS_SIZE = 17, 20, 23, 24, 25, 28
+SS_OMEGA_PREV, SS_RATE_INT, SS_YAW_TORQUE, SS_N_INNER, SS_RATE_SP = 17, 20, 23, 24, 25
+# "stand_rpm": trim, thrust asked through the motor lag (NaN: no telemetry yet), asked last call,
+# 1 if the allocator cut the collective last call
+SS_TRIM, SS_THR_REF, SS_THR_ASKED, SS_THR_CUT, SS_SIZE = 28, 29, 30, 31, 32
 _SAT_EPS = 1e-6  # as control.flightstack._SAT_EPS
 
 SP_THRUST, SP_POSITION = 0, 1  # set-point kinds: ThrustSetpoint (force, yaw) / PositionSetpoint
@@ -555,11 +561,12 @@ def allocate_into(mix, control_n, u):
 
 
 @njit(cache=True)
-def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_out):
+def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, rotor_speed, omega_out):
     """Twin of ``PX4FlightStack.update_inner``: rotor-speed commands [rad/s] into omega_out.
 
     gyro, dgyro : (2, 3) biquad delay lines; sat_pos, sat_neg : (3,) bool allocator flags;
-    mix (n, 4), B_n (4, n) : the stack's Allocation.
+    mix (n, 4), B_n (4, n) : the stack's Allocation; rotor_speed (n,) : the shaft speeds the
+    ESCs report [rad/s] (read by thrust map "stand_rpm" only).
     """
     dt = _update_dt(t, s[SS_T_INNER], c[SC_DT_INNER])
     omega = meas[M_W:M_W + 3]
@@ -593,10 +600,25 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_ou
     yt = s[SS_YAW_TORQUE]
     yt += c[SC_ALPHA_YAW] * (torque[2] - yt)
     s[SS_YAW_TORQUE] = yt
-    control = np.array([torque[0], torque[1], yt, s[SS_COLLECTIVE]])
+    thrust_map = int(c[SC_THRUST_MAP])
+    om = c[SC_OMEGA_MAX]
+    n = omega_out.shape[0]
+    if thrust_map == TM_STAND_RPM:  # PX4FlightStack._update_thrust_trim
+        delivered = 0.0
+        for j in range(n):
+            r = rotor_speed[j] / om
+            delivered += B_n[3, j] * (r * r)
+        delivered *= c[SC_KAPPA]
+        if math.isnan(s[SS_THR_REF]):
+            s[SS_THR_REF] = delivered
+        else:
+            s[SS_THR_REF] += c[SC_ALPHA_MOTOR] * (s[SS_THR_ASKED] - s[SS_THR_REF])
+            if s[SS_THR_CUT] == 0.0:
+                lim = c[SC_TRIM_LIM]
+                s[SS_TRIM] = min(max(s[SS_TRIM] + c[SC_ALPHA_TRIM] * (s[SS_THR_REF] - delivered), -lim), lim)
+    control = np.array([torque[0], torque[1], yt, s[SS_COLLECTIVE] + s[SS_TRIM]])
     u = omega_out  # the outputs, in place; turned into rotor speeds below
     allocate_into(mix, control, u)
-    n = u.shape[0]
     for k in range(3):  # the allocator's saturation flags, used at the next call
         achieved = 0.0
         for j in range(n):
@@ -604,6 +626,15 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, omega_ou
         un = control[k] - achieved
         sat_pos[k] = un > _SAT_EPS
         sat_neg[k] = un < -_SAT_EPS
-    om = c[SC_OMEGA_MAX]
+    achieved = 0.0
     for j in range(n):
-        omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))  # Allocation.omega
+        achieved += B_n[3, j] * u[j]
+    s[SS_THR_ASKED] = achieved - s[SS_TRIM]
+    s[SS_THR_CUT] = 1.0 if achieved < control[3] - _SAT_EPS else 0.0
+    if thrust_map == TM_KT:
+        for j in range(n):
+            omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))  # Allocation.omega
+    else:
+        kappa = c[SC_KAPPA]
+        for j in range(n):
+            omega_out[j] = min(om * math.sqrt(min(max(u[j], 0.0), 1.0) / kappa), om)  # ThrustCurve.omega_of_output

@@ -270,8 +270,9 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
                         thrust_cmd[i, j] = sts[i, SS_THR_SP + j] * stc[i, SC_THRUST_FULL]
         if k % inner_every == 0:
             for i in range(nv):
+                o = i * ns  # the ESCs report the shaft speeds (telemetry)
                 stack_inner(t, meas[i], stc[i], sts[i], gyro[i], dgyro[i], sat_pos[i], sat_neg[i], mix[i], B_n[i],
-                            cmd[i])
+                            x[o + 13:o + 13 + nr], cmd[i])
             omega_sat[:, :] = saturated_speed_command(cmd, lp[LP_SBUS_MIN], lp[LP_SBUS_MAX], lp[LP_OMEGA_MAX])
         if k % record_every == 0:
             n = rec_n[0]

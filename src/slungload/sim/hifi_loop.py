@@ -6,7 +6,8 @@ Rates (zero-order hold between updates):
   - cooperative layer (CTC or VC) and each vehicle's PX4 position/acceleration path:
     every ``sim.controller_dt`` (100 Hz); the agents exchange states through the delayed,
     lossy link (own state fresh, the other vehicle's and the load's ``link.delay`` late);
-  - attitude and body-rate loops and the allocation: ``px4.rate_loop_hz`` (200 Hz);
+  - attitude and body-rate loops and the allocation: ``px4.rate_loop_hz`` (200 Hz), with the
+    rotor speeds as the ESCs report them (``px4.thrust_map``, control/flightstack.py);
   - rotor-speed commands -> SBUS counts (clipped to [sbus_min, sbus_max]) -> shaft-speed
     command -> first-order motor lag (inside the plant state);
   - wind: sampled at every plant step at each body.
@@ -72,7 +73,7 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
     exchange.reset(np.random.default_rng(seeds[nv]))
     wind = WindField(sc.wind, sc.atmosphere.field_elevation)
     wind.reset(np.random.default_rng(seeds[nv + 1]))
-    stacks = [PX4FlightStack(sc, i) for i in range(nv)]
+    stacks = [PX4FlightStack(sc, i, rotor_model=rotor_model or sc.sim.rotor_model) for i in range(nv)]
     for s in stacks:
         s.reset()
     coop = controller if controller is not None else make_cooperative_controller(sc)
@@ -135,7 +136,9 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
             if hasattr(coop, "alpha"):
                 alpha = np.array(coop.alpha)
         if k % inner_every == 0:
-            cmd = np.stack([stacks[i].update_inner(t, meas[i]).omega for i in range(nv)])
+            # the ESCs report the shaft speeds (telemetry; px4.thrust_map = "stand_rpm" trims on it)
+            cmd = np.stack([stacks[i].update_inner(t, meas[i], rotor_speed=st.rotor_speed[i]).omega
+                            for i in range(nv)])
             omega_sat = saturated_speed_command(np.ascontiguousarray(cmd), float(mo.sbus_min),
                                                 float(mo.sbus_max), float(mo.omega_max))
         u = (omega_sat, wind_now)

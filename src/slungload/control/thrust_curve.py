@@ -4,10 +4,11 @@ The paper's inner loop inverts its control model ``T_j = gamma kT_j Omega_j^2`` 
 but the hi-fi plant's rotors are blade-element rotors in coaxial pairs (``model/rotor.py``).
 At the tc1 hover the two disagree by -1.56 % on the pair's thrust, the small difference of two
 large effects: the isolated BEMT rotor makes +6.3 % (upper) and +40 % (lower) more thrust than
-kT_up, kT_down at the same speed, and the coaxial wake (the lower rotor in the upper's wake,
-the upper in part of the lower's) takes -22 % of the pair's thrust away (kT_up, kT_down are
-coaxial values: the upper rotor ends 4.2 % under kT_up, the lower 1.9 % over kT_down). So an
-inner loop that inverts kT delivers the commanded force 1.56 % short.
+kT_up, kT_down at the same speed (+20.9 % for the pair), and the coaxial wake (the lower rotor
+in the upper's wake, the upper in part of the lower's) takes 18.6 % of the isolated pair's
+thrust away (kT_up, kT_down are coaxial values: the upper rotor ends 4.2 % under kT_up, the
+lower 1.9 % over kT_down). So an inner loop that inverts kT delivers the commanded force
+1.56 % short (``python benchmarks/force_tracking.py`` prints the decomposition).
 
 The stand: one coaxial pair (upper + lower rotor of the scenario, the plant's interference
 coefficients) at rest in still air (hover inflow) at the density the flight stack assumes

@@ -111,9 +111,15 @@ def fly(stack, plant, x, t_end, setpoint_at=None, attitude_at=None):
     return ts, xs
 
 
+# The test double's rotors ARE the paper's kT model, so the stack inverts them exactly with
+# px4.thrust_map = "kt" (a thrust stand on the test double would measure kT, kappa = 1:
+# tests/test_thrust_curve.py); the default "stand_rpm" is calibrated on the BEMT plant.
+TEST_DOUBLE = {"px4.thrust_map": "kt"}
+
+
 @pytest.fixture(scope="module")
 def sc():
-    return load_scenario("tc1")
+    return load_scenario("tc1", **TEST_DOUBLE)
 
 
 def lone(sc, **stack_kw):
@@ -362,7 +368,7 @@ def test_bad_inputs_are_refused(sc):
 
 # --------------------------------------------------------------------------- figures for the docs
 def _report():  # pragma: no cover - run by hand
-    sc = load_scenario("tc1")
+    sc = load_scenario("tc1", **TEST_DOUBLE)
     stack, plant, x0 = lone(sc)
     print("density ratio", stack.allocation.density_ratio, "T_full", stack.allocation.thrust_full)
     print("scale [N m, N m, N m, N]", stack.allocation.scale)
@@ -404,11 +410,12 @@ def _report():  # pragma: no cover - run by hand
 def _report_hifi():  # pragma: no cover - run by hand; needs the project's hi-fi plant
     """Roll sine on vehicle 0 of tc1 in the hi-fi plant (BEMT rotors, both vehicles and the load):
     vehicle 0 on a fixed attitude set-point (trim x sine), vehicle 1 holding its slot with the VC.
-    The response is the difference of runs with and without the sine."""
+    The response is the difference of runs with and without the sine. Measured with the kT map
+    (the figures in docs/flight-stack.md predate px4.thrust_map)."""
     from slungload.model import hifi
     from slungload.model.rigidbody import quat_multiply
 
-    sc = load_scenario("tc1")
+    sc = load_scenario("tc1", **TEST_DOUBLE)
     P, tr = hifi.pack_hifi(sc), trim_for(sc)
     x_init = hifi.initial_state(sc, tr, P)
     ns, wind = 21, np.zeros((3, 3))

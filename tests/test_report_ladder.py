@@ -11,7 +11,7 @@ def test_ladder_rungs_and_the_delay_instability():
     # without the link delay the faithful CTC holds the formation for the first seconds ...
     for name in ("design model", "hi-fi, ideal", "+ BEMT rotors"):
         assert by[name].end_reason == "time_up", by[name]
-        assert by[name].cog_error_end < 0.5  # BEMT: the 1.5 % thrust mismatch sinks it ~0.25 m by 2.5 s
+        assert by[name].cog_error_end < 0.5  # BEMT with the kT map: the 1.5 % mismatch sinks it ~0.25 m by 2.5 s
     # ... with the paper's 0.04 s on what the agents exchange it diverges within 2 s (K t_d negative damping)
     paper = by["+ 0.04 s, exchange"]
     assert paper.end_reason in ("crashed", "diverged", "solver_failed")

@@ -21,16 +21,29 @@ def test_vc_holds_the_tc1_trim_for_60s_with_noise_and_delay():
     assert np.ptp(late[:, :, 2], axis=0).max() < 0.05  # no drift in the last 20 s
 
 
+HOLD = {"reference.offset": [0.0, 0.0, 0.0], "sim.t_final": 60.0, "link.delay": 0.0, "sim.record_every": 4}
+
+
 def test_ctc_holds_the_trim_only_without_bias_and_delay():
     """The faithful CTC holds the TC1 trim for 60 s in the hi-fi plant when nothing biases its
     vertical force (quadratic rotors, no noise) and the link has no delay; with the paper's
-    BEMT rotors it sinks (its CoG-z mode has no stiffness: docs/reproduction.md)."""
-    base = {"reference.offset": [0.0, 0.0, 0.0], "sim.t_final": 60.0, "link.delay": 0.0, "sim.record_every": 4}
-    ideal = run(load_scenario("tc1", **base, **{"sim.rotor_model": "quadratic", "sensors.enabled": False}))
+    BEMT rotors and the uncalibrated kT map (px4.thrust_map = "kt": ~1.5 % short, plus ~0.2 %
+    from the noise) it sinks (its CoG-z mode has no stiffness: docs/reproduction.md)."""
+    ideal = run(load_scenario("tc1", **HOLD, **{"sim.rotor_model": "quadratic", "sensors.enabled": False}))
     assert ideal.end_reason is EndReason.TIME_UP and _drift(ideal) < 0.05
-    bemt = run(load_scenario("tc1", **{**base, "sim.t_final": 20.0}))
+    bemt = run(load_scenario("tc1", **{**HOLD, "sim.t_final": 20.0, "px4.thrust_map": "kt"}))
     sink = bemt.r_vehicles[-1, :, 2] - bemt.r_vehicles[0, :, 2]
     assert np.all(sink > 0.5)  # ~0.13 m/s down
+
+
+def test_ctc_holds_the_trim_with_bemt_rotors_when_the_inner_loop_delivers_its_force():
+    """Assumption 1 met (default px4.thrust_map = "stand_rpm": the thrust-stand curve of the
+    plant's own rotors and the rotor-speed trim): the same BEMT hold, with the paper's noise,
+    no longer sinks; what moves the CoG is the noise, not a force bias."""
+    res = run(load_scenario("tc1", **{**HOLD, "sim.t_final": 20.0}))
+    assert res.end_reason is EndReason.TIME_UP
+    sink = res.r_vehicles[-1, :, 2] - res.r_vehicles[0, :, 2]
+    assert np.all(np.abs(sink) < 0.1)  # the kT map: > 0.5 m in the same 20 s (test above)
 
 
 def test_hifi_run_is_deterministic_and_seed_dependent():

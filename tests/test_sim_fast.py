@@ -60,6 +60,12 @@ HIFI_CASES = [
                         "sim.rotor_model": "quadratic", "sim.record_every": 3, "link.mode": "uniform"}),
     ("tc1", "ctc", 2.0, {"link.delay": 0.02, "link.loss_probability": 0.3, "reference.kind": "px4",
                          "reference.t_start": 0.2, "sim.seed": 7}),
+    # the inner loop's thrust maps (the default "stand_rpm" flies in every case above): the kT map,
+    # the stand's curve alone, and the rpm trim on quadratic rotors with a fast trim
+    ("tc1", "ctc", 3.0, {"link.delay": 0.0, "px4.thrust_map": "kt"}),
+    ("tc1", "vc", 3.0, {"px4.thrust_map": "stand", "reference.kind": "quintic", "reference.t_start": 0.5,
+                        "reference.duration": 2.0}),
+    ("tc2", "ctc", 3.0, {"link.delay": 0.0, "sim.rotor_model": "quadratic", "px4.thrust_trim_tau": 0.05}),
 ]
 
 
@@ -196,6 +202,48 @@ def test_px4_twins_equal_px4_kernels_bit_for_bit():
         control = np.concatenate([rng.normal(0, 0.3, 3), rng.uniform(0.0, 1.2, 1)])
         fb.allocate_into(mix, control, u)
         assert np.array_equal(u, allocate_kernel(mix, control))
+
+
+@pytest.mark.parametrize("thrust_map", ["kt", "stand", "stand_rpm"])
+def test_stack_twins_equal_the_flight_stack_with_telemetry(thrust_map):
+    """stack_outer / stack_inner against PX4FlightStack.update_outer / update_inner, call by call,
+    with noisy measurements, rotor-speed telemetry and set-points that saturate the collective
+    (the "stand_rpm" trim then freezes): the same commands and the same trim."""
+    from slungload.control.flightstack import PX4FlightStack
+    from slungload.control.interfaces import ThrustSetpoint, VehicleMeasurement
+    from slungload.model.geometry import trim_for
+    from slungload.sim.fast import pack_stack
+
+    sc = load_scenario("tc1", **{"px4.thrust_map": thrust_map, "px4.thrust_trim_tau": 0.05})
+    st = PX4FlightStack(sc, 0)
+    c, s = pack_stack(st)
+    gyro, dgyro = np.zeros((2, 3)), np.zeros((2, 3))
+    sat_pos, sat_neg = np.zeros(3, dtype=np.bool_), np.zeros(3, dtype=np.bool_)
+    mix, B_n = np.ascontiguousarray(st.allocation.mix), np.ascontiguousarray(st.allocation.B_n)
+    u = trim_for(sc).u_bar[0]
+    rng = np.random.default_rng(8)
+    cmd, row = np.empty(8), np.empty(fb.M_SIZE)
+    for k in range(600):
+        t = 0.005 * k
+        q = np.r_[1.0, rng.normal(0, 0.05, 3)]
+        m = VehicleMeasurement(t=t, p=rng.normal(0, 0.1, 3), v=rng.normal(0, 0.1, 3), q=q / np.linalg.norm(q),
+                               omega_b=rng.normal(0, 0.2, 3), a=rng.normal(0, 0.3, 3))
+        row[:] = np.concatenate([m.p, m.v, m.q, m.omega_b, m.a])
+        if k % 2 == 0:
+            force = u * (3.5 if 200 <= k < 260 else 1.0) + rng.normal(0, 30.0, 3)  # 3.5 u: full thrust, cut
+            st.update_outer(t, m, ThrustSetpoint(force=force))
+            assert fb.stack_outer(t, row, fb.SP_THRUST, np.r_[force, 0.0], c, s)
+        speeds = rng.uniform(150.0, 300.0, 8)
+        want = st.update_inner(t, m, rotor_speed=speeds).omega
+        fb.stack_inner(t, row, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, speeds, cmd)
+        # the reference sums B_n u by BLAS, the twin in a loop: last bits of the trim, and a rotor
+        # at u ~ 1e-16 turns them into Omega_max sqrt(eps) ~ 1e-6 rad/s (sqrt's conditioning at 0)
+        np.testing.assert_allclose(cmd, want, rtol=1e-12, atol=1e-5)
+        assert s[fb.SS_TRIM] == pytest.approx(st.thrust_trim, rel=1e-9, abs=1e-13)
+    if thrust_map == "stand_rpm":
+        assert st.thrust_trim != 0.0  # the trim did work in this test
+    else:
+        assert st.thrust_trim == 0.0 and s[fb.SS_TRIM] == 0.0
 
 
 def test_reference_twin_follows_the_mission_rule():

@@ -141,6 +141,86 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- plot, animate
+def cmd_plot(args) -> int:
+    """Write the plot set of a saved run (report/runplots.py) as PNG files."""
+    from pathlib import Path
+
+    from slungload.report.runplots import PLOTS, RunFileError, load_run, plot_run
+
+    which = None
+    if args.only:
+        which = [w.strip() for w in args.only.split(",") if w.strip()]
+        bad = [w for w in which if w not in PLOTS]
+        if bad or not which:
+            print(f"slungload: error: --only = {args.only!r}: unknown plot(s) {', '.join(bad) or '(none given)'}; "
+                  f"expected some of {', '.join(PLOTS)}", file=sys.stderr)
+            return 2
+    try:
+        run = load_run(args.run)
+    except RunFileError as exc:
+        print(f"slungload: error: run file {exc}", file=sys.stderr)
+        return 2
+    path = Path(args.run)
+    out = Path(args.out) if args.out else path.with_name(path.stem + "-plots")
+    if out.exists() and not out.is_dir():
+        print(f"slungload: error: --out = {str(out)!r}: exists and is not a folder", file=sys.stderr)
+        return 2
+    for p in plot_run(run, out, prefix=path.stem, which=which):
+        print(p)
+    return 0
+
+
+def cmd_animate(args) -> int:
+    """Write a 3-D animation of a saved run: MP4/GIF video or an offline HTML viewer."""
+    from pathlib import Path
+
+    from slungload.report.animate import HTML_SUFFIXES, VIDEO_SUFFIXES, AnimationError, animate
+    from slungload.report.runplots import RunFileError, load_run
+
+    out = Path(args.out)
+    if out.suffix.lower() not in VIDEO_SUFFIXES + HTML_SUFFIXES:
+        print(f"slungload: error: --out = {args.out!r}: unknown suffix {out.suffix!r}; expected one of "
+              f"{', '.join(VIDEO_SUFFIXES + HTML_SUFFIXES)}", file=sys.stderr)
+        return 2
+    size = None
+    if args.size:
+        try:
+            size = tuple(int(v) for v in args.size.lower().split("x"))
+            if len(size) != 2:
+                raise ValueError
+        except ValueError:
+            print(f"slungload: error: --size = {args.size!r}: expected WIDTHxHEIGHT in pixels, e.g. 1280x720",
+                  file=sys.stderr)
+            return 2
+    try:
+        run = load_run(args.run)
+    except RunFileError as exc:
+        print(f"slungload: error: run file {exc}", file=sys.stderr)
+        return 2
+    html = out.suffix.lower() in HTML_SUFFIXES
+    options = {"fps": args.fps if args.fps is not None else (10.0 if html else 20.0), "duration": args.duration,
+               "t_start": args.start, "t_end": args.end, "trail": args.trail, "body_scale": args.body_scale}
+    if not html:
+        if size:
+            options["size"] = size
+        step = {"next": 0.0}
+
+        def progress(done, total):
+            if done / total >= step["next"] or done == total:
+                print(f"  frame {done}/{total}", file=sys.stderr)
+                step["next"] += 0.1
+
+        options["progress"] = progress
+    try:
+        written = animate(run, out, **options)
+    except AnimationError as exc:
+        print(f"slungload: error: {exc}", file=sys.stderr)
+        return 2
+    print(written)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="slungload", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -165,6 +245,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_run)
     s = sub.add_parser("scenarios", help="list the shipped scenarios")
     s.set_defaults(func=cmd_scenarios)
+    pl = sub.add_parser("plot", help="plot a saved run (PNG): swing, tensions, thrust, attitude, errors, track")
+    pl.add_argument("run", help="run file: .parquet or .csv with Result.to_dataframe() columns")
+    pl.add_argument("--out", help="folder for the PNG files (default: <run stem>-plots beside the run)")
+    pl.add_argument("--only", help="comma-separated subset of: swing,tension,thrust,attitude,position_error,"
+                                   "ground_track")
+    pl.set_defaults(func=cmd_plot)
+    an = sub.add_parser("animate", help="3-D animation of a saved run: MP4/GIF video or offline HTML viewer")
+    an.add_argument("run", help="run file: .parquet or .csv with Result.to_dataframe() columns")
+    an.add_argument("--out", required=True, help="output file; its suffix picks the format: .mp4, .gif, .html")
+    an.add_argument("--fps", type=float, help="frames per second of playback (default 20 video, 10 HTML)")
+    an.add_argument("--duration", type=float, help="playback length [s] (default: real time)")
+    an.add_argument("--start", type=float, help="first simulated time shown [s] (default: the run's start)")
+    an.add_argument("--end", type=float, help="last simulated time shown [s] (default: the run's end)")
+    an.add_argument("--trail", type=float, default=5.0, help="length of the load's trail [s] (default 5)")
+    an.add_argument("--body-scale", type=float, help="drawn/true vehicle size (default: true size, enlarged "
+                                                     "to stay visible in a large view)")
+    an.add_argument("--size", help="video frame WIDTHxHEIGHT in pixels (default 1280x720)")
+    an.set_defaults(func=cmd_animate)
     try:
         from slungload.report.reproduce import add_reproduce_parser
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slungload.report.runplots import RunData, as_run, robust_limits
+from slungload.report.runplots import RunData, as_run, robust_limits, view_points
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 HTML_SUFFIXES = (".html", ".htm")
@@ -163,10 +163,10 @@ class FormationScene:
             arms_b = np.array([[c, c, 0.0], [-c, c, 0.0], [-c, -c, 0.0], [c, -c, 0.0]])
         self.hook_b = hook_b
         # view box: all bodies, the reference, the ground; robust so a divergence does not set it
-        pts = ned_to_view(np.concatenate([self.r_vehicles.reshape(-1, 3), self.r_load, self.r_ref]))
+        pts, basis = (ned_to_view(p) for p in view_points(r))
         lo, hi = np.zeros(3), np.zeros(3)
         for k in range(3):
-            (a, b), _ = robust_limits(pts[:, k], 0.5, 99.5, 3.0, 0.0)
+            (a, b), _ = robust_limits(pts[:, k], pad=0.0, basis=basis[:, k])
             lo[k], hi[k] = a, b
         arm = float(np.max(np.linalg.norm(arms_b, axis=1)))
         lo -= 1.5 * arm
@@ -462,7 +462,7 @@ def viewer_figure(run, fps: float = 10.0, duration: float | None = None, t_start
     styles += [{"mode": "lines", "line": {"color": "rgb(90,90,90)", "width": 3}},
                {"mode": "lines", "line": {"color": "rgb(170,170,170)", "width": 2}},
                {"mode": "markers", "marker": {"size": 7, "color": "black"}},
-               {"mode": "markers", "marker": {"size": 6, "color": "#d62728", "symbol": "x"}}]
+               {"mode": "markers", "marker": {"size": 6, "color": "#d62728", "symbol": "diamond"}}]
     fig = go.Figure()
     ref = ned_to_view(scene.r_ref[::max(1, len(scene.t) // 1000)])  # the path, thinned to ~1000 points
     fig.add_trace(go.Scatter3d(x=_f4(ref[:, 0]), y=_f4(ref[:, 1]), z=_f4(ref[:, 2]), mode="lines",
@@ -507,6 +507,7 @@ def viewer_figure(run, fps: float = 10.0, duration: float | None = None, t_start
                "aspectmode": "manual",
                "aspectratio": dict(zip("xyz", (hi - lo) / float(np.max(hi - lo)))),
                "camera": {"eye": {"x": 1.1, "y": -1.5, "z": 0.7}}},
+        height=720,
         margin={"l": 0, "r": 0, "t": 60, "b": 0},
         legend={"x": 0.0, "y": 0.9, "font": {"size": 10}},
         updatemenus=[{"type": "buttons", "direction": "left", "x": 0.0, "y": 0.0, "xanchor": "left",
@@ -518,8 +519,10 @@ def viewer_figure(run, fps: float = 10.0, duration: float | None = None, t_start
                           {"label": "❚❚ pause", "method": "animate",
                            "args": [[None], {"frame": {"duration": 0, "redraw": False}, "mode": "immediate",
                                              "transition": {"duration": 0}}]}]}],
-        sliders=[{"active": 0, "x": 0.12, "len": 0.86, "y": 0.0, "yanchor": "top", "pad": {"t": 30},
-                  "currentvalue": {"prefix": "t = ", "suffix": " s"},
+        # one step per frame; their labels would overlap, so only the current one is shown
+        sliders=[{"active": 0, "x": 0.2, "len": 0.78, "y": 0.0, "yanchor": "top", "pad": {"t": 30},
+                  "currentvalue": {"prefix": "t = ", "suffix": " s", "font": {"size": 14, "color": "#222"}},
+                  "font": {"color": "rgba(0,0,0,0)"}, "ticklen": 0, "minorticklen": 0,
                   "steps": [{"method": "animate", "label": f"{tt:.1f}",
                              "args": [[str(n)], {"frame": {"duration": 0, "redraw": True}, "mode": "immediate",
                                                  "transition": {"duration": 0}}]}

@@ -465,10 +465,12 @@ def as_run(obj, meta: RunMeta | None = None) -> RunData:
 
 
 # --------------------------------------------------------------------------- axes helpers
-def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: float = 3.0, pad: float = 0.08):
+def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: float = 3.0, pad: float = 0.08,
+                  basis=None):
     """y-limits that a few extreme samples (a crash spike) do not set.
 
-    With p_lo, p_hi the ``lo_pct``/``hi_pct`` percentiles of the finite samples: when the
+    With p_lo, p_hi the ``lo_pct``/``hi_pct`` percentiles of the finite samples (of
+    ``basis`` when given: for a failed run, the samples before its final moments): when the
     full range exceeds ``factor`` times p_hi - p_lo, the limits are p_lo, p_hi widened by
     25 % of that span and ``clipped`` is True; otherwise the full range padded by ``pad``.
     A legitimate short peak (a step's overshoot) stays within the factor and is not clipped.
@@ -482,7 +484,11 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
     if v.size == 0:
         return (-1.0, 1.0), False
     lo, hi = float(v.min()), float(v.max())
-    p_lo, p_hi = (float(x) for x in np.percentile(v, [lo_pct, hi_pct]))
+    b = v if basis is None else np.asarray(basis, dtype=float).ravel()
+    b = b[np.isfinite(b)]
+    if b.size == 0:
+        b = v
+    p_lo, p_hi = (float(x) for x in np.percentile(b, [lo_pct, hi_pct]))
     span = p_hi - p_lo
     if span <= 0:
         span = max(abs(p_hi), 1.0) * 0.1
@@ -492,10 +498,24 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
     return (lo - pad * full, hi + pad * full), False
 
 
-def _apply_limits(ax, t, series: list[np.ndarray], unit: str) -> None:
-    """Set robust y-limits on ``ax``; shade where any of ``series`` leaves them and say by how much."""
+def _final_moments(t) -> np.ndarray:
+    """Mask of the last max(0.5 s, 2 %) of a run: where a crash or divergence spikes."""
+    t = np.asarray(t, dtype=float)
+    tail = max(0.5, 0.02 * (t[-1] - t[0]))
+    return t > t[-1] - tail
+
+
+def _apply_limits(ax, t, series: list[np.ndarray], unit: str, failed: bool = False) -> None:
+    """Set robust y-limits on ``ax``; shade where any of ``series`` leaves them and say by how much.
+
+    For a failed run the percentiles come from the samples before its final moments."""
     allv = np.concatenate([np.asarray(s, float).ravel() for s in series]) if series else np.zeros(0)
-    (lo, hi), clipped = robust_limits(allv)
+    basis = None
+    if failed and len(t) > 10:
+        keep = ~_final_moments(t)
+        if keep.sum() >= 10:
+            basis = np.concatenate([np.asarray(s, float).reshape(len(t), -1)[keep].ravel() for s in series])
+    (lo, hi), clipped = robust_limits(allv, basis=basis)
     ax.set_ylim(lo, hi)
     if not clipped:
         return
@@ -512,6 +532,18 @@ def _apply_limits(ax, t, series: list[np.ndarray], unit: str) -> None:
     ax.text(0.01, 0.97, f"axis clipped (shaded: off scale); full range [{finite.min():.4g}, {finite.max():.4g}] {unit}",
             transform=ax.transAxes, ha="left", va="top", fontsize=7.5, color="tab:red",
             bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+
+
+def view_points(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """Every drawn position (vehicles, load, P_r) [m] NED, shape (M, 3), and the subset that
+    sets a view's extent: all of them, or for a failed run those before its final moments."""
+    pts = np.concatenate([run.r_vehicles, run.r_load[:, None, :], run.r_ref[:, None, :]], axis=1)  # (N, nv+2, 3)
+    basis = pts
+    if run.status == "failed" and len(run.t) > 10:
+        keep = ~_final_moments(run.t)
+        if keep.sum() >= 10:
+            basis = pts[keep]
+    return pts.reshape(-1, 3), basis.reshape(-1, 3)
 
 
 def _new_figure(nrows: int, ncols: int = 1, size=(9.0, 6.5), sharex: bool = True):
@@ -534,7 +566,7 @@ def _plot_lines(ax, run: RunData, t, ys, labels, colors, unit, styles=None):
             fin = np.flatnonzero(np.isfinite(y))
             if fin.size:
                 ax.plot(t[fin[-1]], y[fin[-1]], "x", ms=9, mew=2, color=c)
-    _apply_limits(ax, t, list(ys), unit)
+    _apply_limits(ax, t, list(ys), unit, failed=run.status == "failed")
     ax.grid(True, alpha=0.3)
 
 
@@ -641,7 +673,7 @@ def thrust_plot(run) -> Figure:
                 ys, labels, colors = [np.nanmean(w, axis=1)], ["mean over the rotors"], ["tab:blue"]
             _plot_lines(ax, run, t, ys, labels, colors, "rad/s",
                         [{"lw": 1.3}, {"lw": 1.5, "ls": "--"}][:len(ys)])
-            _apply_limits(ax, t, [w], "rad/s")
+            _apply_limits(ax, t, [w], "rad/s", failed=run.status == "failed")
             if omega_max and float(omega_max) <= ax.get_ylim()[1]:
                 ax.axhline(float(omega_max), color="tab:red", ls=":", lw=1.0, label=r"$\Omega_{max}$")
             elif omega_max:
@@ -735,9 +767,9 @@ def ground_track_plot(run) -> Figure:
             ax.annotate(f"WP{j + 1}", (w[1], w[0]), textcoords="offset points", xytext=(6, 5), fontsize=8,
                         color="tab:green")
     # robust limits so a diverged end does not shrink the flight to a dot
-    allp = np.concatenate([r for r, _, _ in tracks] + [ref])
-    (xlo, xhi), cx = robust_limits(allp[:, 1], 0.5, 99.5, 3.0, 0.08)
-    (ylo, yhi), cy = robust_limits(allp[:, 0], 0.5, 99.5, 3.0, 0.08)
+    allp, basis = view_points(run)
+    (xlo, xhi), cx = robust_limits(allp[:, 1], basis=basis[:, 1])
+    (ylo, yhi), cy = robust_limits(allp[:, 0], basis=basis[:, 0])
     half = max(xhi - xlo, yhi - ylo, 2.0) / 2
     xc, yc = (xlo + xhi) / 2, (ylo + yhi) / 2
     ax.set_xlim(xc - half, xc + half)

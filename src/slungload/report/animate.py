@@ -305,6 +305,15 @@ class _VideoPainter:
             key.append(f"bodies drawn {scene.body_scale:.1f}× true size")
         self.fig.text(0.99, 0.985, "\n".join(key), fontsize=8.5, ha="right", va="top", color="0.25",
                       linespacing=1.4)
+        # Blitting: the axes, panes, labels and colour bar are drawn once; each frame restores
+        # them and draws only the moving artists (several times faster than a full 3-D redraw).
+        self.moving = [a for group in (self.arm_lines, self.axis_lines) for lines in group for a in lines]
+        self.moving += self.center_pts + self.cable_lines + [self.trail_line, self.shadow_line, self.shadow_pts,
+                                                            self.ref_pt, self.load_pt]
+        for a in self.moving + [self.clock]:
+            a.set_animated(True)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
 
     @staticmethod
     def _set(line, pts):
@@ -345,7 +354,10 @@ class _VideoPainter:
             zeta = f"   ζ = {z:+6.2f} deg"
         tens = "  ".join(f"T{i + 1} = {T:7.1f} N" for i, T in enumerate(g.tension))
         self.clock.set_text(f"t = {g.t:7.2f} s{zeta}   {tens}")
-        self.canvas.draw()
+        self.canvas.restore_region(self.background)
+        for a in self.moving:
+            self.ax.draw_artist(a)
+        self.fig.draw_artist(self.clock)
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 

@@ -332,3 +332,13 @@ def test_cli_refuses_bad_input_without_traceback(argv, needle, saved, tmp_path, 
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and err.startswith("slungload: error:")
+
+
+def test_api_reference_builds_from_the_docstrings(tmp_path):
+    pdoc = pytest.importorskip("pdoc")  # the 'docs' extra
+    import pdoc.render
+
+    pdoc.render.configure(docformat="numpy", show_source=False)  # as docs/architecture.md's command
+    pdoc.pdoc("slungload.report.animate", "slungload.report.runplots", output_directory=tmp_path)
+    page = (tmp_path / "slungload" / "report" / "animate.html").read_text()
+    assert "frame_geometry" in page and "write_video" in page

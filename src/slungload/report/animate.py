@@ -255,7 +255,7 @@ class _VideoPainter:
         w, h = size
         self.fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
-        ax = self.fig.add_axes([-0.02, 0.01, 0.9, 0.92], projection="3d")
+        ax = self.fig.add_axes([-0.02, 0.035, 0.9, 0.9], projection="3d")
         self.ax = ax
         lo, hi = scene.lo, scene.hi
         ax.set_xlim(lo[0], hi[0])

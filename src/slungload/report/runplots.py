@@ -36,11 +36,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from slungload.metrics.indicators import RAD2DEG, swing_angle, swing_rate
+from slungload.sim.result import EndReason
 
 DPI = 120
 VEHICLE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 RUN_SUFFIXES = (".parquet", ".pq", ".csv")
-FAILED_REASONS = ("diverged", "solver_failed", "crashed", "error")
+FAILED_REASONS = frozenset({r.value for r in EndReason if r.failed} | {"error"})
 
 # Columns every run file must have (vehicle 1; more vehicles are found by number).
 _REQUIRED = ("r1_x", "r1_y", "r1_z", "v1_x", "v1_y", "v1_z", "r_load_x", "r_load_y", "r_load_z",
@@ -428,9 +429,12 @@ def load_run(path: str | Path) -> RunData:
             df = pd.read_parquet(path)
     except Exception as exc:  # pyarrow / parser errors: name the file, not a traceback
         raise RunFileError(path, f"cannot read as {suffix[1:].upper()} ({type(exc).__name__}: {exc})") from None
-    df = _check_frame(df, path)
     side = path.with_name(path.stem + ".json")
     meta = _meta_from_json(side, path.stem) if side.is_file() else _meta_from_name(path.stem)
+    if len(df) < 2 and meta.end_reason:
+        raise RunFileError(path, f"{len(df)} sample(s) recorded: nothing to plot (the run ended "
+                                 f"{meta.end_reason}{': ' + meta.message if meta.message else ''})")
+    df = _check_frame(df, path)
     run = RunData(frame=df, meta=meta, scenario=_scenario_for(meta))
     if meta.model is None:
         meta.model = "hifi" if run.quat is not None else "pointmass"

@@ -234,6 +234,10 @@ def test_video_frames_decode_and_show_the_load_move(suffix, saved, tmp_path):
                         size=(320, 240))
     frames = iio.imread(out)
     assert frames.shape == (4, 240, 320, 3)
+    if suffix == ".mp4":
+        assert iio.immeta(out, plugin="FFMPEG")["fps"] == pytest.approx(3.0)
+    else:  # GIF delays are whole centiseconds
+        assert iio.immeta(out)["duration"] == pytest.approx(1000.0 / 3.0, abs=10.0)
     diff = np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean()
     assert diff > 0.5  # the load and the vehicles moved between t = 0 and t = 2 s
 

@@ -312,7 +312,7 @@ def _meta_from_name(stem: str) -> RunMeta:
             meta.controller = tok
         elif tok in _REFERENCES:
             meta.reference = tok
-        elif (m := re.fullmatch(r"(\d+(?:\.\d+)?)kz", tok)) and k > 0 and tokens[k - 1] == "ctc":
+        elif (m := re.fullmatch(r"(\d+(?:\.\d+)?)kz", tok)) and tokens[k - 1] == "ctc":
             meta.kz_scale = float(m.group(1))
         elif m := re.fullmatch(r"(?:seed|s)(\d+)", tok):
             meta.seed = int(m.group(1))
@@ -394,9 +394,9 @@ def _infer_end(run: RunData) -> None:
         run.meta.t_final = float(sc.sim.t_final)
     if run.meta.end_reason:
         return
-    tail = run.frame.iloc[-1]
+    tail = run.frame[list(_REQUIRED)].iloc[-1].to_numpy(float)
     z = np.concatenate([run.r_vehicles[-1, :, 2], run.r_load[-1, 2:3]])
-    if not np.all(np.isfinite(tail.to_numpy(float, na_value=np.nan)[: len(_REQUIRED)])):
+    if not np.all(np.isfinite(tail)):
         run.meta.end_reason, run.meta.message = "diverged", "non-finite state in the last sample (inferred)"
     elif np.any(z >= 0.0):
         run.meta.end_reason, run.meta.message = "crashed", "a body at or below the ground in the last sample (inferred)"

@@ -110,6 +110,17 @@ def test_robust_limits_skip_a_crash_spike_but_keep_a_real_peak():
     peak[(t > 5) & (t < 5.5)] = 2.5  # a short overshoot 2.5x the rest: the reader needs to see it
     (lo, hi), clipped = RP.robust_limits(peak)
     assert not clipped and hi >= 2.5 and lo <= -1.0
+    (lo, hi), clipped = RP.robust_limits(y, clip=False)  # a run that flew to its end: everything in view
+    assert not clipped and hi >= 1e4
+
+
+def test_a_run_that_flew_keeps_its_transients_in_view(short_run):
+    df = short_run.to_dataframe()
+    df.iloc[150:152, df.columns.get_loc("tension_1")] += 300.0  # a 10 ms jerk in a run that ended well
+    run = RP.as_run(df, RP.RunMeta(name="x", scenario="tc1", end_reason="time_up", t_final=2.0, source="json"))
+    ax = RP.tension_plot(run).axes[0]
+    assert ax.get_ylim()[1] >= df["tension_1"].max()
+    assert not any("clipped" in t.get_text() for t in ax.texts)
 
 
 def test_plot_run_writes_the_set_as_images(saved, tmp_path):

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slungload.report.runplots import RunData, as_run, robust_limits, view_points
+from slungload.report.runplots import RunData, as_run, robust_limits, view_points, waypoints
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 HTML_SUFFIXES = (".html", ".htm")
@@ -166,7 +166,7 @@ class FormationScene:
         pts, basis = (ned_to_view(p) for p in view_points(r))
         lo, hi = np.zeros(3), np.zeros(3)
         for k in range(3):
-            (a, b), _ = robust_limits(pts[:, k], pad=0.0, basis=basis[:, k])
+            (a, b), _ = robust_limits(pts[:, k], pad=0.0, basis=basis[:, k], clip=r.status == "failed")
             lo[k], hi[k] = a, b
         arm = float(np.max(np.linalg.norm(arms_b, axis=1)))
         lo -= 1.5 * arm
@@ -228,11 +228,9 @@ class FormationScene:
         return self.run.status_line()
 
     def waypoints(self) -> np.ndarray | None:
-        sc = self.run.scenario
-        if sc is None:
-            return None
-        w = np.asarray(sc.reference.waypoints, dtype=float).reshape(-1, 3)
-        return ned_to_view(w) if len(w) else None
+        """The scenario's waypoints in view coordinates, or None."""
+        w = waypoints(self.run)
+        return None if w is None else ned_to_view(w)
 
 
 def _slack(tension: float) -> bool:
@@ -299,9 +297,12 @@ class _VideoPainter:
         self.clock = self.fig.text(0.01, 0.915, "", fontsize=10, va="top", family="monospace")
         key = ["vehicles " + ", ".join(f"{i + 1} {('purple', 'orange', 'brown', 'pink', 'grey', 'gold')[i % 6]}"
                                        for i in range(nv)),
-               "body axes: x red, y green, z blue", "red × reference point P_r",
+               "body axes: x red, y green, z blue" if scene.quat is not None
+               else "point-mass plant: no attitude, vehicles as points", "red × reference point P_r",
                "black ● load, grey: its trail and shadows", "cables by tension, dashed: slack"]
-        if scene.body_scale > 1.0 + 1e-9:
+        if wps is not None:
+            key.append("green □ waypoints")
+        if scene.body_scale > 1.0 + 1e-9 and scene.quat is not None:
             key.append(f"bodies drawn {scene.body_scale:.1f}× true size")
         self.fig.text(0.99, 0.985, "\n".join(key), fontsize=8.5, ha="right", va="top", color="0.25",
                       linespacing=1.4)

@@ -18,9 +18,10 @@ marked as inferred.
 - ``ground_track``: north against east of the vehicles, the load and P_r [m]
 
 :func:`plot_run` writes them as PNG. A failed or early-ended run is labelled in every title
-and an × marks where each curve stops; a signal whose extremes dwarf the rest (a crash
-spike) gets axes from robust percentiles, with the samples outside shaded and their range
-written in the panel (:func:`robust_limits`).
+and an × marks where each curve stops. In a failed run, a signal whose final moments dwarf
+the rest (a crash spike) gets axes from robust percentiles of the samples before them, with
+the samples outside shaded and their range written in the panel (:func:`robust_limits`); a
+run that flew to its end keeps every sample in view.
 """
 from __future__ import annotations
 
@@ -470,7 +471,7 @@ def as_run(obj, meta: RunMeta | None = None) -> RunData:
 
 # --------------------------------------------------------------------------- axes helpers
 def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: float = 3.0, pad: float = 0.08,
-                  basis=None):
+                  basis=None, clip: bool = True):
     """y-limits that a few extreme samples (a crash spike) do not set.
 
     With p_lo, p_hi the ``lo_pct``/``hi_pct`` percentiles of the finite samples (of
@@ -478,6 +479,8 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
     full range exceeds ``factor`` times p_hi - p_lo, the limits are p_lo, p_hi widened by
     25 % of that span and ``clipped`` is True; otherwise the full range padded by ``pad``.
     A legitimate short peak (a step's overshoot) stays within the factor and is not clipped.
+    ``clip`` False: always the full range (the plots clip failed runs only: a run that flew
+    to its end keeps every sample in view).
 
     Returns
     -------
@@ -496,7 +499,7 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
     span = p_hi - p_lo
     if span <= 0:
         span = max(abs(p_hi), 1.0) * 0.1
-    if hi - lo > factor * span:
+    if clip and hi - lo > factor * span:
         return (p_lo - 0.25 * span, p_hi + 0.25 * span), True
     full = hi - lo if hi > lo else max(abs(hi), 1.0) * 0.1
     return (lo - pad * full, hi + pad * full), False
@@ -512,15 +515,16 @@ def _final_moments(t) -> np.ndarray:
 def _apply_limits(ax, t, series: list[np.ndarray], unit: str, failed: bool = False) -> None:
     """Set robust y-limits on ``ax``; shade where any of ``series`` leaves them and say by how much.
 
-    For a failed run the percentiles come from the samples before its final moments."""
+    Only a failed run is clipped, with percentiles from the samples before its final moments."""
     allv = np.concatenate([np.asarray(s, float).ravel() for s in series]) if series else np.zeros(0)
     basis = None
     if failed and len(t) > 10:
         keep = ~_final_moments(t)
         if keep.sum() >= 10:
             basis = np.concatenate([np.asarray(s, float).reshape(len(t), -1)[keep].ravel() for s in series])
-    (lo, hi), clipped = robust_limits(allv, basis=basis)
+    (lo, hi), clipped = robust_limits(allv, basis=basis, clip=failed)
     ax.set_ylim(lo, hi)
+    ax.ticklabel_format(axis="y", useOffset=False)
     if not clipped:
         return
     outside = np.zeros(len(t), dtype=bool)
@@ -538,16 +542,30 @@ def _apply_limits(ax, t, series: list[np.ndarray], unit: str, failed: bool = Fal
             bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
 
 
+def waypoints(run: RunData) -> np.ndarray | None:
+    """The scenario's waypoints [m] NED, shape (n, 3), or None."""
+    if run.scenario is None:
+        return None
+    w = np.asarray(run.scenario.reference.waypoints, dtype=float).reshape(-1, 3)
+    return w if len(w) else None
+
+
 def view_points(run: RunData) -> tuple[np.ndarray, np.ndarray]:
-    """Every drawn position (vehicles, load, P_r) [m] NED, shape (M, 3), and the subset that
-    sets a view's extent: all of them, or for a failed run those before its final moments."""
+    """Every drawn position (vehicles, load, P_r, waypoints) [m] NED, shape (M, 3), and the
+    subset that sets a view's extent: all of them, or for a failed run those before its final
+    moments (and the waypoints)."""
     pts = np.concatenate([run.r_vehicles, run.r_load[:, None, :], run.r_ref[:, None, :]], axis=1)  # (N, nv+2, 3)
     basis = pts
     if run.status == "failed" and len(run.t) > 10:
         keep = ~_final_moments(run.t)
         if keep.sum() >= 10:
             basis = pts[keep]
-    return pts.reshape(-1, 3), basis.reshape(-1, 3)
+    pts, basis = pts.reshape(-1, 3), basis.reshape(-1, 3)
+    wps = waypoints(run)
+    if wps is not None:  # a mission not flown to its end still shows where it was going
+        wps = np.repeat(wps, max(1, len(basis) // (50 * len(wps))), axis=0)  # weight against the percentiles
+        pts, basis = np.concatenate([pts, wps]), np.concatenate([basis, wps])
+    return pts, basis
 
 
 def _new_figure(nrows: int, ncols: int = 1, size=(9.0, 6.5), sharex: bool = True):
@@ -762,18 +780,17 @@ def ground_track_plot(run) -> Figure:
         ax.plot(r[:, 1], r[:, 0], color=c, lw=1.4, label=lab)
         ax.plot(r[0, 1], r[0, 0], "o", mfc="white", mec=c, ms=7)
         ax.plot(r[-1, 1], r[-1, 0], end_marker, color=c, ms=8, mew=2)
-    wps = None
-    if run.scenario is not None:
-        wps = np.asarray(run.scenario.reference.waypoints, dtype=float).reshape(-1, 3)
-    if wps is not None and len(wps):
+    wps = waypoints(run)
+    if wps is not None:
         ax.plot(wps[:, 1], wps[:, 0], "s", ms=8, mfc="none", mec="tab:green", mew=1.5, label="waypoints")
         for j, w in enumerate(wps):
             ax.annotate(f"WP{j + 1}", (w[1], w[0]), textcoords="offset points", xytext=(6, 5), fontsize=8,
                         color="tab:green")
     # robust limits so a diverged end does not shrink the flight to a dot
     allp, basis = view_points(run)
-    (xlo, xhi), cx = robust_limits(allp[:, 1], basis=basis[:, 1])
-    (ylo, yhi), cy = robust_limits(allp[:, 0], basis=basis[:, 0])
+    failed = run.status == "failed"
+    (xlo, xhi), cx = robust_limits(allp[:, 1], basis=basis[:, 1], clip=failed)
+    (ylo, yhi), cy = robust_limits(allp[:, 0], basis=basis[:, 0], clip=failed)
     half = max(xhi - xlo, yhi - ylo, 2.0) / 2
     xc, yc = (xlo + xhi) / 2, (ylo + yhi) / 2
     ax.set_xlim(xc - half, xc + half)

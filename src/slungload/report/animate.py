@@ -445,8 +445,7 @@ def _frame_traces(scene: FormationScene, g: FrameGeometry) -> list[dict]:
         c = g.cables[i]
         traces.append({"x": _f4(c[:, 0]), "y": _f4(c[:, 1]), "z": _f4(c[:, 2]),
                        "line": {"color": "rgb(140,140,140)" if _slack(T) else _rgb(scene.tension_color(T)),
-                                "width": 6, "dash": "dash" if _slack(T) else "solid"},
-                       "hovertext": f"cable {i + 1}: {T:.1f} N"})
+                                "width": 6, "dash": "dash" if _slack(T) else "solid"}})
     tr = g.trail
     traces.append({"x": _f4(tr[:, 0]), "y": _f4(tr[:, 1]), "z": _f4(tr[:, 2])})
     traces.append({"x": _f4(tr[:, 0]), "y": _f4(tr[:, 1]), "z": _f4(np.zeros(len(tr)))})
@@ -495,17 +494,14 @@ def viewer_figure(run, fps: float = 10.0, duration: float | None = None, t_start
                                        "colorbar": {"title": {"text": "cable tension [N]"}, "len": 0.6}}))
     n_static += 1
     for tr, nm, st in zip(first, names, styles):
-        kw = {**st, **{k: v for k, v in tr.items() if k not in ("line", "hovertext")}}
+        kw = {**st, **{k: v for k, v in tr.items() if k != "line"}}
         if "line" in tr:
             kw["line"] = tr["line"]
         fig.add_trace(go.Scatter3d(name=nm, hoverinfo="name", **kw))
     moving = list(range(n_static, n_static + len(first)))
     frames = []
     for n, k in enumerate(idx):
-        data = []
-        for tr, st in zip(_frame_traces(scene, scene.geometry(int(k), HTML_TRAIL_POINTS)), styles):
-            d = {"type": "scatter3d", **{kk: vv for kk, vv in tr.items() if kk != "hovertext"}}
-            data.append(d)
+        data = [{"type": "scatter3d", **tr} for tr in _frame_traces(scene, scene.geometry(int(k), HTML_TRAIL_POINTS))]
         frames.append(go.Frame(data=data, traces=moving, name=str(n)))
     fig.frames = frames
     lo, hi = scene.lo, scene.hi

@@ -261,10 +261,6 @@ class RunData:
         return (m * self.r_vehicles.sum(axis=1) + ml * self.r_load) / (m * self.n_vehicles + ml)
 
 
-def _frame_from_result(result):
-    return result.to_dataframe()
-
-
 def _check_frame(df, path) -> Any:
     import pandas as pd
 
@@ -465,7 +461,7 @@ def as_run(obj, meta: RunMeta | None = None) -> RunData:
                             seed=int(sc.sim.seed), kz_scale=float(getattr(sc.gains, "kz_scale", 1.0)),
                             end_reason=str(reason), message=obj.message, t_final=float(sc.sim.t_final),
                             source="result")
-        return RunData(frame=_check_frame(_frame_from_result(obj), "<Result>"), meta=m, scenario=sc)
+        return RunData(frame=_check_frame(obj.to_dataframe(), "<Result>"), meta=m, scenario=sc)
     raise TypeError(f"cannot plot a {type(obj).__name__}: expected a Result, a DataFrame or a path")
 
 

@@ -71,6 +71,18 @@ def test_sibling_json_supplies_metadata_and_failed_status(short_run, tmp_path):
     assert run.status_line().startswith("FAILED (crashed) at t = 2.00 s of 60 s")
 
 
+def test_a_full_scenario_in_the_summary_is_used(short_run, tmp_path):
+    from slungload.scenario.loader import scenario_to_dict
+
+    path = tmp_path / "r.parquet"
+    short_run.to_dataframe().to_parquet(path)
+    sd = scenario_to_dict(short_run.scenario)
+    (tmp_path / "r.json").write_text(json.dumps({"scenario": sd, "end_reason": "time_up"}, default=str))
+    run = RP.load_run(path)
+    assert run.scenario is not None and run.scenario.reference.duration == 1.5
+    assert (run.meta.reference, run.meta.t_final, run.status) == ("quintic", 2.0, "ok")
+
+
 def test_early_end_inferred_from_the_scenario_t_final(short_run, tmp_path):
     path = tmp_path / "tc1-hifi-vc.csv"
     short_run.to_dataframe().iloc[:100].to_csv(path)  # stops at 0.495 s of the file's 60 s

@@ -199,7 +199,8 @@ def cmd_animate(args) -> int:
         print(f"slungload: error: run file {exc}", file=sys.stderr)
         return 2
     html = out.suffix.lower() in HTML_SUFFIXES
-    options = {"fps": args.fps if args.fps is not None else (10.0 if html else 20.0), "duration": args.duration,
+    fps = args.fps if args.fps is not None else (20.0 if out.suffix.lower() == ".mp4" else 10.0)
+    options = {"fps": fps, "duration": args.duration,
                "t_start": args.start, "t_end": args.end, "trail": args.trail, "body_scale": args.body_scale}
     if not html:
         if size:
@@ -254,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     an = sub.add_parser("animate", help="3-D animation of a saved run: MP4/GIF video or offline HTML viewer")
     an.add_argument("run", help="run file: .parquet or .csv with Result.to_dataframe() columns")
     an.add_argument("--out", required=True, help="output file; its suffix picks the format: .mp4, .gif, .html")
-    an.add_argument("--fps", type=float, help="frames per second of playback (default 20 video, 10 HTML)")
+    an.add_argument("--fps", type=float, help="frames per second of playback (default 20 MP4, 10 GIF and HTML)")
     an.add_argument("--duration", type=float, help="playback length [s] (default: real time)")
     an.add_argument("--start", type=float, help="first simulated time shown [s] (default: the run's start)")
     an.add_argument("--end", type=float, help="last simulated time shown [s] (default: the run's end)")

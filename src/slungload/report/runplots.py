@@ -354,7 +354,18 @@ def _meta_from_json(path: Path, stem: str) -> RunMeta:
     over = d.get("overrides", d.get("set"))
     if isinstance(over, dict):
         meta.overrides = dict(over)
-    meta.scenario_dict = raw.get("scenario") if isinstance(raw.get("scenario"), dict) else None
+    sd = raw.get("scenario") if isinstance(raw.get("scenario"), dict) else None
+    meta.scenario_dict = sd
+    if sd is not None:  # a full scenario (scenario_to_dict form) fills what the summary left out
+        meta.model = meta.model or sd.get("model")
+        meta.controller = meta.controller or sd.get("controller")
+        if not meta.reference and isinstance(sd.get("reference"), dict):
+            meta.reference = sd["reference"].get("kind")
+        sim = sd.get("sim") if isinstance(sd.get("sim"), dict) else {}
+        if meta.seed is None and isinstance(sim.get("seed"), int):
+            meta.seed = sim["seed"]
+        if not math.isfinite(meta.t_final) and isinstance(sim.get("t_final"), (int, float)):
+            meta.t_final = float(sim["t_final"])
     return meta
 
 

@@ -9,8 +9,9 @@ Every timing is repeated (``--reps``, default 5, quick 3) and reported as median
 The machine is shared and noisy, so ratios (fast/reference speed-up, scaling ratios) are
 taken between measurements made in the same run, not against figures in the docs. Real-time
 factor (RTF) = simulated seconds flown / wall-clock seconds, on one core; a run that ends early
-(the faithful CTC with the paper's 0.04 s link delay loses the load at ~1.5 s) is measured
-over what it flew, and the same case is also flown with link.delay = 0, where it flies on.
+(the faithful CTC with the paper's 0.04 s link delay on the load's state too,
+sensors.payload_source = "link", loses the load at ~1.5 s) is measured over what it flew, and
+the same case is also flown with link.delay = 0, where it flies on.
 The first call of each kernel is made before timing (the compile / cache load is not timed);
 the cold compile is reported on its own (``--cold``, a fresh cache directory in a subprocess).
 
@@ -91,10 +92,13 @@ def rtf_cases(quick: bool) -> list[tuple[str, object]]:
     L = load_scenario
     return [
         ("TC1 VC", L("tc1", controller="vc", **{"sim.t_final": tc1_t})),
-        ("TC1 CTC (paper: 0.04 s delay, crashes ~1.5 s)", L("tc1", **{"sim.t_final": tc1_t})),
+        ("TC1 CTC (0.04 s delay on the load's state too, crashes ~1.5 s)",
+         L("tc1", **{"sim.t_final": tc1_t, "sensors.payload_source": "link"})),
+        ("TC1 CTC (paper's reading: load on board, delay on the peer)", L("tc1", **{"sim.t_final": tc1_t})),
         ("TC1 CTC, link.delay = 0", L("tc1", **{"sim.t_final": tc1_t, "link.delay": 0.0})),
         (f"TC2 VC ({tc2_t:.0f} s of the mission)", L("tc2", controller="vc", **{"sim.t_final": tc2_t})),
-        ("TC2 CTC (paper: 0.04 s delay, crashes ~1.5 s)", L("tc2", **{"sim.t_final": tc2_t})),
+        ("TC2 CTC (0.04 s delay on the load's state too, crashes ~1.5 s)",
+         L("tc2", **{"sim.t_final": tc2_t, "sensors.payload_source": "link"})),
         ("TC2 CTC, link.delay = 0", L("tc2", **{"sim.t_final": tc2_t, "link.delay": 0.0})),
         (f"TC2 SDC ({tc2_t:.0f} s of the mission)", L("tc2", controller="sdc", **{"sim.t_final": tc2_t})),
         ("point mass TC1 CTC", L("tc1", model="pointmass", **{"sim.t_final": 80.0})),
@@ -353,8 +357,8 @@ def _time_blocks(which, reps, x, xd, meas, eta, r_s, c, s, gyro, dgyro, sp_, sn,
 def _time_link(n, primed, chan, due, sent, val, head, count, held, held_sent):
     rv = np.ones((2, 3))
     vv = np.ones((2, 3))
-    rl = np.ones(3)
-    vl = np.ones(3)
+    rl = np.ones((2, 3))
+    vl = np.ones((2, 3))
     u = np.full(4, 0.5)
     vr = np.empty((2, 2, 3))
     vw = np.empty((2, 2, 3))
@@ -364,7 +368,7 @@ def _time_link(n, primed, chan, due, sent, val, head, count, held, held_sent):
     s = 0.0
     for k in range(n):
         rv[0, 0] += 1e-9
-        fb.link_views(k * 0.01, fb.LK_EXCHANGE, 0.04, 0.0, primed, chan, u, rv, vv, rl, vl, due, sent, val, head, count,
+        fb.link_views(k * 0.01, fb.LK_PEERS, 0.04, 0.0, primed, chan, u, rv, vv, rl, vl, due, sent, val, head, count,
                       held, held_sent, vr, vw, vrl, vvl)
         s += vr[1, 0, 0]
     return s
@@ -395,7 +399,7 @@ def bench_blocks(reps, sc, xs, omega, p) -> dict:
             np.zeros(3, np.bool_), np.zeros(3, np.bool_), np.ascontiguousarray(stack.allocation.mix),
             np.ascontiguousarray(stack.allocation.B_n), np.ascontiguousarray(omega[:1, 0]).copy(),
             np.array([0.0, 0.0, -1176.8, 0.0]))
-    mode, n_ch, link = F.pack_link(sc.link, 2, sc.sim.controller_dt)
+    mode, n_ch, link = F.pack_link(sc.link, 2, sc.sim.controller_dt, "link")  # the load over the link: 4 channels
     out["link_views"] = _per_call_us(lambda: _time_link(20000, *link), 20000, reps)
     row("kernel", "link views: 4 channels, 0.04 s delay, compiled", fmt(out["link_views"]))
     ref = F.pack_reference(sc, np.zeros(3), trim_for(sc).d_bar)

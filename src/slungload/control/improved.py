@@ -5,7 +5,7 @@ the CTC (31)-(38) shows (docs/reproduction.md): in the coupled loop the CoG has 
 position stiffness, the out-of-plane swing is nearly undamped, the cancellation of the stiff
 cable force from link-delayed positions destabilises the loop, and there is no integral action.
 
-Per vehicle i, from its own view (own state fresh, the load's state over the link), with the
+Per vehicle i, from its own view (own state fresh, the load's state on board or over the link), with the
 formation frame F = [n, b, e_z] (n normal to the trim cable plane: the swing direction)::
 
     governor  (r_s, v_s, a_s, j_s): the reference, kept inside acceleration, speed and jerk budgets
@@ -33,8 +33,10 @@ rotors and, with K_p, a slow force (turbulence); the lead places the suspension 
 pendulum needs them for the load to follow the governor (the load is the flat output:
 x_p = x_l + (h/g) ẍ_l along n); the governor bounds the acceleration across the cable plane,
 and the swing angle with it: a load accelerating at a hangs at atan(a/g) from the vertical
-whatever the controller does. The load's state arrives ``link.delay`` late; it is predicted
-forward with its velocity.
+whatever the controller does. When the load's state arrives ``link.delay`` late (it is sent
+over the link, ``sensors.payload_source = "link"``, or the whole view is late, ``link.mode =
+"uniform"``) it is predicted forward with its velocity; sensed on board in 'peers' mode it is
+fresh and used as it is.
 """
 from __future__ import annotations
 
@@ -426,8 +428,9 @@ class SwingDampingController:
     scenario : Scenario  the design scenario (trim, masses, gains ``scenario.sdc``)
     gains : ImprovedGains, optional  override ``scenario.sdc``
     link : LinkParams, optional  the delay the views carry (default ``scenario.link``); with
-        ``gains.predict`` the load's state (and in 'uniform' mode the own state too) is predicted
-        forward by ``link.delay`` with its velocity
+        ``gains.predict`` the load's state, when it is late (sent over the link,
+        ``sensors.payload_source = "link"``, or 'uniform' mode), and in 'uniform' mode the own
+        state too, are predicted forward by ``link.delay`` with their velocities
     kz_scale : float, optional  override ``scenario.gains.kz_scale``
     """
 
@@ -437,8 +440,10 @@ class SwingDampingController:
         self.design = SDCDesign.from_scenario(scenario, gains, kz_scale)
         link = scenario.link if link is None else link
         g = self.design.gains
-        self.tau_load = float(link.delay) if g.predict else 0.0
-        self.tau_own = self.tau_load if link.mode == "uniform" else 0.0
+        tau = float(link.delay) if g.predict else 0.0
+        uniform = link.mode == "uniform"
+        self.tau_load = tau if (uniform or scenario.sensors.payload_source == "link") else 0.0
+        self.tau_own = tau if uniform else 0.0
         self.dt_nominal = float(scenario.sim.controller_dt)
         self.reset()
 

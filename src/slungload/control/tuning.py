@@ -211,8 +211,9 @@ def continuous_loop(plant: PlantLinearisation, ctrl: LinearController) -> np.nda
 def link_delays(sc: Scenario, delay: float | None = None) -> np.ndarray:
     """Delay in controller periods of body b in vehicle i's view, shape (2, 3).
 
-    'exchange': own state fresh, the other vehicle's and the load's ``delay`` late;
-    'uniform': everything ``delay`` late.
+    'peers' (= 'exchange'): own state fresh, the other vehicle's ``delay`` late, the load's
+    ``delay`` late when it is sent over the link (``sensors.payload_source = "link"``), fresh
+    when sensed on board; 'uniform': everything ``delay`` late.
     """
     d = sc.link.delay if delay is None else float(delay)
     steps = d / sc.sim.controller_dt
@@ -221,8 +222,10 @@ def link_delays(sc: Scenario, delay: float | None = None) -> np.ndarray:
         raise ScenarioError("link.delay", d, f"the sampled model needs a whole number of controller periods "
                                              f"({sc.sim.controller_dt} s)")
     out = np.full((2, BODIES), k, dtype=int)
-    if sc.link.mode == "exchange":
+    if sc.link.mode != "uniform":
         out[0, 0] = out[1, 1] = 0
+        if sc.sensors.payload_source == "onboard":
+            out[:, 2] = 0
     return out
 
 

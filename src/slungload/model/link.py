@@ -7,8 +7,12 @@ from the Generator given to ``reset``); the receiver always holds the most recen
 has been delivered.
 
 :class:`DelayedLink` is one directed channel carrying any value. :class:`FormationExchange`
-builds, for the 100 Hz cooperative layer, each vehicle's :class:`FormationView`: its own state
-fresh, every other vehicle's and the load's through their own channels (independent losses).
+builds, for the 100 Hz cooperative layer, each vehicle's :class:`FormationView` in
+``link.mode = "peers"`` (and its old name "exchange"): its own state fresh, every other
+vehicle's through its own channel (independent losses), and the load's either through one
+more channel per receiver (``sensors.payload_source = "link"``) or fresh, as the vehicle
+sensed it on board (``"onboard"``: Remark 1; the delay is for "communication issues between
+the agents", Section 3.1). ``sim/views.py`` has the 'uniform' mode and picks the model.
 
 Times: delivery is due when ``t >= t_s + delay - TIME_TOL`` with TIME_TOL = 1e-9 s, so a
 delay that is a whole number of controller periods is not lost to rounding of k * dt.
@@ -79,19 +83,24 @@ class DelayedLink:
 
 
 class FormationExchange:
-    """Each vehicle's view of the formation through delayed, lossy links.
+    """Each vehicle's view of the formation: own state fresh, the peers' through delayed, lossy links.
 
-    Channels: for every ordered pair (j -> i), j != i, vehicle j's (r_j, v_j); and load -> i,
-    the load's (r_l, v_l). At the first call every receiver is primed with that call's states
-    (the formation is known at the start), so the views are defined from t = 0.
+    Channels: for every ordered pair (j -> i), j != i, vehicle j's (r_j, v_j); with
+    ``payload_over_link`` also load -> i, the load's (r_l, v_l) (``payload_source = "link"``).
+    Without it the load's state in view i is the one given for vehicle i this cycle, fresh
+    (``payload_source = "onboard"``). Packets are sent, and their loss draws made, in the order
+    vehicle channels by sorted (j, i), then the load channels by receiver. At the first call
+    every receiver is primed with that call's states (the formation is known at the start), so
+    the views are defined from t = 0.
     """
 
-    def __init__(self, n_vehicles: int, params: LinkParams):
+    def __init__(self, n_vehicles: int, params: LinkParams, payload_over_link: bool = True):
         self.nv = int(n_vehicles)
         self.params = params
+        self.payload_over_link = bool(payload_over_link)
         self.vehicle_links = {(j, i): DelayedLink.from_params(params)
                               for i in range(self.nv) for j in range(self.nv) if j != i}
-        self.load_links = [DelayedLink.from_params(params) for _ in range(self.nv)]
+        self.load_links = [DelayedLink.from_params(params) for _ in range(self.nv)] if payload_over_link else []
         self.rng: np.random.Generator | None = None
         self._primed = False
 
@@ -103,24 +112,27 @@ class FormationExchange:
         """Send this cycle's states and return one FormationView per vehicle.
 
         r_vehicles, v_vehicles : ndarray, shape (nv, 3)  true (or measured) states [m], [m/s]
-        r_load, v_load : ndarray, shape (3,)
+        r_load, v_load : ndarray, shape (3,) or (nv, 3)  the load's state, one for all vehicles
+            or one row per vehicle (row i: what vehicle i sends itself over its load channel,
+            or, on board, what it sensed)
         """
         if self.rng is None:
             raise RuntimeError("FormationExchange.views before reset(rng)")
         rv = np.array(r_vehicles, dtype=float)
         vv = np.array(v_vehicles, dtype=float)
-        load = (np.array(r_load, dtype=float), np.array(v_load, dtype=float))
+        rl_in = np.broadcast_to(np.asarray(r_load, dtype=float), (self.nv, 3))
+        vl_in = np.broadcast_to(np.asarray(v_load, dtype=float), (self.nv, 3))
         if not self._primed:
             for (j, _i), link in self.vehicle_links.items():
                 link.reset(self.rng, (rv[j].copy(), vv[j].copy()), t)
-            for link in self.load_links:
-                link.reset(self.rng, load, t)
+            for i, link in enumerate(self.load_links):
+                link.reset(self.rng, (rl_in[i].copy(), vl_in[i].copy()), t)
             self._primed = True
         # fixed channel order so the loss draws are reproducible
         for (j, i) in sorted(self.vehicle_links):
             self.vehicle_links[(j, i)].send(t, (rv[j].copy(), vv[j].copy()))
-        for link in self.load_links:
-            link.send(t, load)
+        for i, link in enumerate(self.load_links):
+            link.send(t, (rl_in[i].copy(), vl_in[i].copy()))
         out = []
         for i in range(self.nv):
             r_i = rv.copy()
@@ -128,6 +140,9 @@ class FormationExchange:
             for j in range(self.nv):
                 if j != i:
                     r_i[j], v_i[j] = self.vehicle_links[(j, i)].receive(t)
-            rl, vl = self.load_links[i].receive(t)
+            if self.payload_over_link:
+                rl, vl = self.load_links[i].receive(t)
+            else:
+                rl, vl = rl_in[i], vl_in[i]
             out.append(FormationView(t=float(t), r_vehicles=r_i, v_vehicles=v_i, r_load=rl.copy(), v_load=vl.copy()))
         return out

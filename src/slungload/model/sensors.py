@@ -18,6 +18,13 @@ What the flight stack gets (:class:`~slungload.control.interfaces.VehicleMeasure
 Each call draws exactly 12 standard normals (3 Euler, 3 rate, 3 position, 3 velocity) from the
 Generator given to :meth:`VehicleSensors.reset`, whatever the sigmas are, so changing one
 noise level does not reshuffle the others.
+
+:class:`PayloadSensor` is what one vehicle's cooperative layer knows of the load when
+``sensors.payload_source = "onboard"`` (Remark 1: the swing state is estimated on board each
+vehicle): the load's true position and velocity, fresh, plus optional white Gaussian noise
+(``payload_pos_noise_m``, ``payload_vel_noise_m_s``; zero by default, Assumption 1 read
+literally). Each call draws exactly 6 standard normals (3 position, 3 velocity) from its own
+Generator, whatever the sigmas are.
 """
 from __future__ import annotations
 
@@ -28,6 +35,7 @@ from slungload.model.rigidbody import euler_to_quat, quat_to_euler, quat_to_rotm
 from slungload.scenario.spec import SensorParams
 
 N_DRAWS = 12  # standard normals per measurement
+N_PAYLOAD_DRAWS = 6  # standard normals per on-board load measurement
 
 
 class VehicleSensors:
@@ -87,3 +95,30 @@ class VehicleSensors:
         return VehicleMeasurement(t=float(t), p=p_s + eta[6:9], v=v_s + eta[9:12],
                                   q=euler_to_quat(*euler), omega_b=w + eta[3:6], a=np.array(a_s, dtype=float))
 
+
+
+class PayloadSensor:
+    """One vehicle's on-board measurement of the load's state (``payload_source = "onboard"``).
+
+    Parameters
+    ----------
+    params : SensorParams  (``payload_pos_noise_m``, ``payload_vel_noise_m_s``; ``enabled = false``
+        silences them as it does every other noise)
+    """
+
+    def __init__(self, params: SensorParams):
+        self.params = params
+        on = 1.0 if params.enabled else 0.0
+        self.sigma = on * np.repeat([params.payload_pos_noise_m, params.payload_vel_noise_m_s], 3)
+        self.rng: np.random.Generator | None = None
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def measure(self, r_load, v_load) -> tuple[np.ndarray, np.ndarray]:
+        """(r_l + n_r, v_l + n_v): the load's position [m] and velocity [m/s], NED, as this
+        vehicle senses them now (6 standard normals drawn per call)."""
+        if self.rng is None:
+            raise RuntimeError("PayloadSensor.measure before reset(rng)")
+        eta = self.rng.standard_normal(N_PAYLOAD_DRAWS) * self.sigma
+        return np.asarray(r_load, float) + eta[0:3], np.asarray(v_load, float) + eta[3:6]

@@ -489,9 +489,26 @@ class WindParams:
         _num(self, "gust_start", nonneg=True)
 
 
+PAYLOAD_SOURCES = ("onboard", "link")  # sensors.payload_source; a later issue adds "estimator"
+LINK_MODES = ("peers", "uniform", "exchange")  # link.mode; "exchange" is the old name of "peers"
+
+
 @dataclass(frozen=True)
 class SensorParams:
-    """Measurement noise (Section 3.1)."""
+    """Measurement noise (Section 3.1) and where the load's state comes from.
+
+    ``payload_source`` says how each vehicle's cooperative layer learns the load's position and
+    velocity (Assumption 1: "each vehicle has knowledge of both position and velocity of other
+    objects in the formation, including the payload"; the paper does not say through what):
+
+    - ``"onboard"`` (default, the paper's reading): each vehicle senses the load itself, fresh
+      (no link delay) at the controller rate. Remark 1: the swing state is estimated "relying
+      only on the onboard IMU, without any extra sensors" of each vehicle. Optional white
+      Gaussian noise ``payload_pos_noise_m`` / ``payload_vel_noise_m_s`` (zero: Assumption 1
+      read literally), drawn per vehicle from its own stream (``model.sensors.PayloadSensor``);
+    - ``"link"``: the load's true state reaches each vehicle as a message, through its own
+      delayed, lossy channel (the behaviour before issue 12).
+    """
 
     euler_noise_deg: float = 0.5  # sigma_alpha [deg]
     rate_noise_deg_s: float = 0.1  # sigma_omega [deg/s]
@@ -502,10 +519,17 @@ class SensorParams:
     # velocity of the on-board computer (VehicleParams.sensor) for those of the CG.
     # True: the lever arm is compensated and the stack gets the CG's.
     lever_arm_correction: bool = False
+    payload_source: str = "onboard"  # "onboard" | "link" (see the class docstring)
+    payload_pos_noise_m: float = 0.0  # sigma of the on-board load position, each axis [m] (not in the paper)
+    payload_vel_noise_m_s: float = 0.0  # sigma of the on-board load velocity, each axis [m/s] (not in the paper)
 
     def __post_init__(self):
-        for nm in ("euler_noise_deg", "rate_noise_deg_s", "position_noise", "velocity_noise"):
+        for nm in ("euler_noise_deg", "rate_noise_deg_s", "position_noise", "velocity_noise",
+                   "payload_pos_noise_m", "payload_vel_noise_m_s"):
             _num(self, nm, nonneg=True)
+        if self.payload_source not in PAYLOAD_SOURCES:
+            raise ScenarioError("sensors.payload_source", self.payload_source,
+                                f"must be one of {', '.join(repr(v) for v in PAYLOAD_SOURCES)}")
         for nm in ("enabled", "lever_arm_correction"):
             if not isinstance(getattr(self, nm), (bool, np.bool_)):
                 raise ScenarioError(f"sensors.{nm}", getattr(self, nm), "expected true or false")
@@ -513,17 +537,29 @@ class SensorParams:
 
 @dataclass(frozen=True)
 class LinkParams:
-    """Inter-agent link (Section 3.1 and the introduction)."""
+    """Inter-agent link (Section 3.1 and the introduction): where the delay t_d acts.
+
+    ``mode``:
+
+    - ``"peers"`` (default, the paper's reading: t_d accounts for "communication issues between
+      the agents of the formation", Section 3.1): each vehicle's own state is fresh, every other
+      vehicle's reaches it through its own delayed, lossy channel; the load's state as
+      ``sensors.payload_source`` says (``"link"``: one more delayed channel per receiver;
+      ``"onboard"``: fresh);
+    - ``"uniform"``: the whole view (own state and load included) arrives ``delay`` late through
+      one lossy channel per vehicle (t_d read as "local processing" as well as communication);
+    - ``"exchange"``: the old name, kept so old scenario files load. It means exactly
+      ``"peers"``; with ``sensors.payload_source = "link"`` it is the default behaviour before
+      issue 12, bit for bit.
+    """
 
     delay: float = 0.04  # t_d [s]
     loss_probability: float = 0.0  # per packet [-]
-    # where t_d acts: 'exchange' = on what the agents send each other (the other vehicle's and the
-    # load's states; own state fresh); 'uniform' = on every input of the cooperative layer, own
-    # state included (the paper's "local processing and communication"); see docs/reproduction.md
-    mode: str = "exchange"
+    mode: str = "peers"  # "peers" | "uniform" | "exchange" (= "peers")
 
     def __post_init__(self):
-        _choice(self, "mode", {"exchange", "uniform"})
+        if self.mode not in LINK_MODES:
+            raise ScenarioError("link.mode", self.mode, f"must be one of {', '.join(repr(v) for v in LINK_MODES)}")
         _num(self, "delay", nonneg=True, hi=10.0)
         _num(self, "loss_probability", nonneg=True, hi=1.0)
         if self.loss_probability >= 1.0:

@@ -7,15 +7,17 @@ ScenarioError naming what it does not support), 'reference' (the readable Python
 What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass plant; the CTC
 (Newton α), the SDC (the compiled ``improved.sdc_update_into`` its object calls) and, in the
 hi-fi plant, the VC; step, quintic and px4 references and waypoint missions; sensor noise and the lever arm; the
-link in both modes with delay and loss; no wind or constant wind. Everything else (Dryden
+link in every mode ('peers' = 'exchange', 'uniform') with delay and loss, the load's state over
+the link or on board (with its noise); no wind or constant wind. Everything else (Dryden
 turbulence, gusts, any controller object passed in, the LM α solver, ``stop_at_maneuver_end``)
 flies the reference loop.
 
 Same draws, same order. The reference loop draws its randomness inside the loop; here each
 chunk of steps is pre-drawn in Python from the SAME ``np.random.Generator`` streams (spawned
 from ``SeedSequence(sim.seed)`` as the reference does) in the order the reference draws them:
-12 standard normals per vehicle per plant step (each vehicle its own stream) and one uniform
-per link channel per controller step. A Generator gives the same numbers in one batch as in
+12 standard normals per vehicle per plant step (each vehicle its own stream), one uniform
+per link channel per controller step and, with the load's state sensed on board, 6 standard
+normals per vehicle per controller step (each vehicle's load sensor its own stream). A Generator gives the same numbers in one batch as in
 single draws, so both engines see identical noise and identical packet losses.
 
 Same numbers, to a stated tolerance. Both engines evaluate the same compiled physics in the
@@ -25,7 +27,7 @@ point (see fast_loops), where the reference solves the rotor inflow a second tim
 numpy-vs-libm trigonometry in the Euler-angle noise leave last-bit differences (observed
 <= 1e-13 m, 1e-10 N over seconds of flight; the point-mass runs are identical to the bit).
 tests/test_sim_fast.py holds every recorded signal within 1e-6 (1 + max |reference|) of the
-reference on tc1/tc2, all three controllers, noise, delay and loss, both link modes; same seed,
+reference on tc1/tc2, all three controllers, noise, delay and loss, every link mode, the load on board or over the link; same seed,
 same engine: identical arrays, bit for bit. Over a full 150 s mission the SBUS whole counts
 turn the last-bit differences into occasional one-count differences: positions then agree
 to mm and the indicators to ~1e-4 (docs/performance.md).
@@ -50,7 +52,7 @@ from slungload.control.vc import VelocityController
 from slungload.model import hifi
 from slungload.model import pointmass as pm
 from slungload.model.geometry import trim_for
-from slungload.model.sensors import VehicleSensors
+from slungload.model.sensors import PayloadSensor, VehicleSensors
 from slungload.scenario.spec import LinkParams, Scenario, ScenarioError
 from slungload.sim import fast_blocks as fb
 from slungload.sim import fast_loops as fl
@@ -172,9 +174,17 @@ def pack_reference(sc: Scenario, cog0, d_bar):
     return rc, np.ascontiguousarray(np.stack(rows)), wps, rs, np.zeros(fb.RO_SIZE)
 
 
-def pack_link(params: LinkParams, nv: int, controller_dt: float):
-    """(loop mode, n_channels, link state tuple) of the reference's views() for ``params``."""
-    mode = fb.LK_UNIFORM if params.mode == "uniform" else fb.LK_EXCHANGE
+def link_mode(params: LinkParams, payload_source: str) -> int:
+    """The loops' link mode (fast_blocks LK_*) of ``sim.views.make_exchange(nv, params, payload_source)``."""
+    if params.mode == "uniform":
+        return fb.LK_UNIFORM
+    return fb.LK_PEERS if payload_source == "link" else fb.LK_PEERS_ONBOARD
+
+
+def pack_link(params: LinkParams, nv: int, controller_dt: float, payload_source: str = "link"):
+    """(loop mode, n_channels, link state tuple) of the reference's views() for ``params`` and
+    the load's state over the link or sensed on board (``payload_source``)."""
+    mode = link_mode(params, payload_source)
     chan = -np.ones((nv, nv), dtype=np.int64)
     c = 0
     for j in range(nv):  # FormationExchange sends in sorted (j, i) order: the channel order
@@ -182,7 +192,7 @@ def pack_link(params: LinkParams, nv: int, controller_dt: float):
             if i != j:
                 chan[j, i] = c
                 c += 1
-    n_ch = nv if mode == fb.LK_UNIFORM else nv * (nv - 1) + nv
+    n_ch = {fb.LK_UNIFORM: nv, fb.LK_PEERS: nv * (nv - 1) + nv, fb.LK_PEERS_ONBOARD: nv * (nv - 1)}[mode]
     cap = int(math.ceil(params.delay / controller_dt + 1e-9)) + 3  # packets in flight, with room
     state = (np.zeros(1), chan, np.zeros((n_ch, cap)), np.zeros((n_ch, cap)), np.zeros((n_ch, cap, fb.LK_VAL)),
              np.zeros(n_ch, dtype=np.int64), np.zeros(n_ch, dtype=np.int64), np.zeros((n_ch, fb.LK_VAL)),
@@ -200,9 +210,28 @@ def _loop_constants(sc: Scenario, coop: int, link: LinkParams, tol: float, n_ste
     lp[fl.LP_LEVER] = 1.0 if sc.sensors.lever_arm_correction else 0.0
     lp[fl.LP_SBUS_MIN], lp[fl.LP_SBUS_MAX], lp[fl.LP_OMEGA_MAX] = sc.motor.sbus_min, sc.motor.sbus_max, sc.motor.omega_max
     lp[fl.LP_ALPHA_TOL], lp[fl.LP_ALPHA_MAXIT] = tol, CTC_MAXIT
-    lp[fl.LP_LINK_MODE] = fb.LK_UNIFORM if link.mode == "uniform" else fb.LK_EXCHANGE
+    lp[fl.LP_LINK_MODE] = link_mode(link, sc.sensors.payload_source)
     lp[fl.LP_DELAY], lp[fl.LP_LOSS] = link.delay, link.loss_probability
+    lp[fl.LP_ONBOARD] = 1.0 if sc.sensors.payload_source == "onboard" else 0.0
     return lp
+
+
+def _payload_rngs(sc: Scenario, seeds) -> list[np.random.Generator] | None:
+    """The on-board load sensors' streams (``sim.views.make_payload_sensors``), None over the link."""
+    if sc.sensors.payload_source != "onboard":
+        return None
+    return [np.random.default_rng(seed) for seed in seeds]
+
+
+def _load_noise(rngs, n: int, nv: int, sigma: np.ndarray) -> np.ndarray:
+    """(n, nv, 6) scaled on-board load noise of n controller steps, drawn as the reference draws
+    it (``PayloadSensor.measure``: 6 normals per vehicle per step, each vehicle its own stream);
+    one row of zeros (never read) when the load's state is sent over the link."""
+    if rngs is None:
+        return np.zeros((1, nv, 6))
+    if n == 0:
+        return np.zeros((1, nv, 6))
+    return np.ascontiguousarray(np.stack([rng.standard_normal((n, 6)) * sigma for rng in rngs], axis=1))
 
 
 def _sdc_state(sc: Scenario, link: LinkParams) -> tuple:
@@ -329,15 +358,17 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
     params = hifi.pack_hifi(sc, rotor_model=rotor_model or sc.sim.rotor_model)
     nr = int(params[hifi.P_NR])
     x = np.ascontiguousarray(hifi.initial_state(sc, trim, params), dtype=float)
-    seeds = np.random.SeedSequence(sc.sim.seed).spawn(nv + 2)  # as run_hifi: sensors..., link, wind
+    seeds = np.random.SeedSequence(sc.sim.seed).spawn(2 * nv + 2)  # as run_hifi: sensors..., link, wind, load sensors...
     sensor_rngs = [np.random.default_rng(seeds[i]) for i in range(nv)]
     sigmas = [VehicleSensors.for_scenario(sc).sigma for _ in range(nv)]
     link_rng = np.random.default_rng(seeds[nv])
+    load_rngs = _payload_rngs(sc, seeds[nv + 2:])
+    load_sigma = PayloadSensor(sc.sensors).sigma
     st = hifi.unpack(x, nv, nr)
     m, ml = sc.vehicle.mass, sc.payload.mass
     cog0 = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
     ref = pack_reference(sc, cog0, trim.d_bar)
-    link_mode, n_ch, link = pack_link(sc.link, nv, sc.sim.controller_dt)
+    _, n_ch, link = pack_link(sc.link, nv, sc.sim.controller_dt, sc.sensors.payload_source)
     coop, tol, vc = _coop_state(sc, trim, nv, sc.link)  # run_hifi's SDC sees the scenario's link
     stacks = [PX4FlightStack(sc, i, trim_force=trim.u_bar[i]) for i in range(nv)]  # its default, solved once
     packed = [pack_stack(s) for s in stacks]
@@ -364,9 +395,11 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
         k1 = min(k + chunk, n_steps + 1)
         eta = np.ascontiguousarray(np.stack([rng.standard_normal((k1 - k, 12)) * sg
                                              for rng, sg in zip(sensor_rngs, sigmas)], axis=1))
-        u_loss = _link_uniforms(link_rng, _ctrl_steps(k, k1, ctrl_every), n_ch, sc.link)  # the draws of [k, k1)
-        status, k = fl.hifi_chunk(k, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, link, u_loss, ref, coop,
-                                  stack_arrays, rec, info)
+        n_ctrl = _ctrl_steps(k, k1, ctrl_every)
+        u_loss = _link_uniforms(link_rng, n_ctrl, n_ch, sc.link)  # the draws of [k, k1)
+        eta_load = _load_noise(load_rngs, n_ctrl, nv, load_sigma)
+        status, k = fl.hifi_chunk(k, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, eta_load, link, u_loss,
+                                  ref, coop, stack_arrays, rec, info)
         if progress is not None and status == fl.ST_RUNNING:
             progress(k * dt)
     end_reason, message = _end(status, info)
@@ -384,8 +417,10 @@ def run_pointmass_fast(sc: Scenario) -> Result:
 
     trim, p, x, cog0, link_params = initial_conditions(sc)
     ref = pack_reference(sc, cog0, trim.d_bar)
-    link_mode, n_ch, link = pack_link(link_params, 2, sc.sim.controller_dt)
+    _, n_ch, link = pack_link(link_params, 2, sc.sim.controller_dt, sc.sensors.payload_source)
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))  # the link's stream, as run_pointmass
+    load_rngs = _payload_rngs(sc, np.random.SeedSequence(sc.sim.seed).spawn(2))  # as run_pointmass
+    load_sigma = PayloadSensor(sc.sensors).sigma
     coop, tol, _ = _coop_state(sc, trim, 2, link_params)  # run_pointmass's SDC predicts over the link it sees
     dt = sc.sim.dt
     ratio = int(round(sc.sim.controller_dt / dt))
@@ -398,7 +433,9 @@ def run_pointmass_fast(sc: Scenario) -> Result:
     k, status = 0, fl.ST_RUNNING
     while status == fl.ST_RUNNING:
         k1 = min(k + chunk, n_steps + 1)
-        u_loss = _link_uniforms(rng, _ctrl_steps(k, k1, ratio), n_ch, link_params)
-        status, k = fl.pointmass_chunk(k, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info)
+        n_ctrl = _ctrl_steps(k, k1, ratio)
+        u_loss = _link_uniforms(rng, n_ctrl, n_ch, link_params)
+        eta_load = _load_noise(load_rngs, n_ctrl, 2, load_sigma)
+        status, k = fl.pointmass_chunk(k, k1, lp, x, p, u, eta_load, link, u_loss, ref, coop, rec, info)
     end_reason, message = _end(status, info)
     return _build_result(sc, rec, False, end_reason, message, wall0)

@@ -7,7 +7,8 @@ instead of attributes, and calls the same compiled equations that object calls:
 twin                                   reference (readable) implementation
 =====================================  =========================================================
 :func:`measure`                        ``model.sensors.VehicleSensors.measure``
-:func:`link_views`                     ``model.link.FormationExchange.views`` ('exchange'),
+:func:`link_views`                     ``model.link.FormationExchange.views`` ('peers' =
+                                       'exchange', load over the link or on board),
                                        ``sim.views.UniformDelay.views`` ('uniform')
 :func:`reference_sample`               ``control.reference.Reference.sample`` (step, quintic,
                                        px4 S-curve, waypoint missions with the hold rule)
@@ -98,11 +99,13 @@ def measure(p, v, q, omega_b, a, omega_dot_b, eta, r_sensor_b, lever_arm_correct
 M_P, M_V, M_Q, M_W, M_A, M_SIZE = 0, 3, 6, 10, 13, 16  # layout of a measurement row
 
 # --------------------------------------------------------------------------- link
-# Channels are FIFO ring buffers of (due time, send time, value). 'exchange' (nv = 2):
+# Channels are FIFO ring buffers of (due time, send time, value). 'peers' (= 'exchange'):
 # channel c = chan[j, i] carries vehicle j's (r, v) to i, in the reference's sorted (j, i)
-# order, then one load channel per receiver (nv(nv-1) + i); 'uniform': channel i carries the
-# whole snapshot [r_vehicles, v_vehicles, r_load, v_load] to vehicle i.
-LK_EXCHANGE, LK_UNIFORM = 0, 1
+# order; with the load's state over the link (LK_PEERS) one load channel per receiver follows
+# (nv(nv-1) + i), with it sensed on board (LK_PEERS_ONBOARD) there is none and view i holds
+# the given load row i, fresh; 'uniform' (LK_UNIFORM): channel i carries vehicle i's whole
+# snapshot [r_vehicles, v_vehicles, r_load row i, v_load row i].
+LK_PEERS, LK_UNIFORM, LK_PEERS_ONBOARD = 0, 1, 2
 TIME_TOL = 1e-9  # [s], as model.link.TIME_TOL
 LK_VAL = 18  # value slots per packet (the uniform snapshot for nv = 2: 6 + 6 + 3 + 3)
 
@@ -142,8 +145,8 @@ def _link_receive(c, t, n, due, sent, val, head, count, held, held_sent):
 def ideal_link_views(rv, vv, rl, vl, view_r, view_v, view_rl, view_vl):
     """:func:`link_views` of an ideal link (delay 0, no loss; the point-mass loop's default):
     every packet arrives the instant it is sent and none is lost (u < 0 never holds), so in
-    either mode every view is the formation now, which is what the rings would deliver. The
-    loops call it directly (no rings, no 21-array call)."""
+    every mode each view is the formation now (with its own load row), which is what the rings
+    would deliver. The loops call it directly (no rings, no 21-array call)."""
     nv = rv.shape[0]
     for i in range(nv):
         for j in range(nv):
@@ -151,8 +154,8 @@ def ideal_link_views(rv, vv, rl, vl, view_r, view_v, view_rl, view_vl):
                 view_r[i, j, k] = rv[j, k]
                 view_v[i, j, k] = vv[j, k]
         for k in range(3):
-            view_rl[i, k] = rl[k]
-            view_vl[i, k] = vl[k]
+            view_rl[i, k] = rl[i, k]
+            view_vl[i, k] = vl[i, k]
 
 
 @njit(cache=True)
@@ -161,9 +164,12 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
     """Send this cycle's states and fill each vehicle's view (twin of the reference views()).
 
     primed : ndarray, shape (1,)  0 before the first call (receivers then hold this call's states)
-    chan : ndarray, shape (nv, nv), int64  exchange channel of j -> i (-1 on the diagonal)
+    mode : LK_PEERS, LK_PEERS_ONBOARD or LK_UNIFORM
+    chan : ndarray, shape (nv, nv), int64  peer channel of j -> i (-1 on the diagonal)
     u_loss : ndarray, shape (n_channels,)  this call's uniforms, in the reference's draw order
-    rv, vv : (nv, 3); rl, vl : (3,)  what is sent
+    rv, vv : (nv, 3)  what the vehicles send; rl, vl : (nv, 3)  row i: the load's state for
+        vehicle i (sent over its load channel, on board its fresh measurement, in 'uniform'
+        its snapshot's)
     view_r, view_v : (nv, nv, 3); view_rl, view_vl : (nv, 3)  out
     """
     nv = rv.shape[0]
@@ -181,8 +187,8 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                     held[c, i] = rv[i // 3, i % 3]
                     held[c, 3 * nv + i] = vv[i // 3, i % 3]
                 for k in range(3):
-                    held[c, 6 * nv + k] = rl[k]
-                    held[c, 6 * nv + 3 + k] = vl[k]
+                    held[c, 6 * nv + k] = rl[c, k]
+                    held[c, 6 * nv + 3 + k] = vl[c, k]
             primed[0] = 1.0
         for c in range(nv):
             slot = _link_send(c, t, delay, u_loss[c] < loss_p, due, sent, head, count)
@@ -191,8 +197,8 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                     val[c, slot, i] = rv[i // 3, i % 3]
                     val[c, slot, 3 * nv + i] = vv[i // 3, i % 3]
                 for k in range(3):
-                    val[c, slot, 6 * nv + k] = rl[k]
-                    val[c, slot, 6 * nv + 3 + k] = vl[k]
+                    val[c, slot, 6 * nv + k] = rl[c, k]
+                    val[c, slot, 6 * nv + 3 + k] = vl[c, k]
             _link_receive(c, t, n, due, sent, val, head, count, held, held_sent)
             for i in range(3 * nv):
                 view_r[c, i // 3, i % 3] = held[c, i]
@@ -202,6 +208,7 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                 view_vl[c, k] = held[c, 6 * nv + 3 + k]
         return
     n_veh = nv * (nv - 1)
+    load_over_link = mode == LK_PEERS
     if primed[0] == 0.0:
         for j in range(nv):
             for i in range(nv):
@@ -213,14 +220,15 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                     for k in range(3):
                         held[c, k] = rv[j, k]
                         held[c, 3 + k] = vv[j, k]
-        for i in range(nv):
-            c = n_veh + i
-            head[c] = 0
-            count[c] = 0
-            held_sent[c] = t
-            for k in range(3):
-                held[c, k] = rl[k]
-                held[c, 3 + k] = vl[k]
+        if load_over_link:
+            for i in range(nv):
+                c = n_veh + i
+                head[c] = 0
+                count[c] = 0
+                held_sent[c] = t
+                for k in range(3):
+                    held[c, k] = rl[i, k]
+                    held[c, 3 + k] = vl[i, k]
         primed[0] = 1.0
     # send: vehicle channels in sorted (j, i) order (= channel order), then the load channels
     for j in range(nv):
@@ -232,14 +240,15 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                     for k in range(3):
                         val[c, slot, k] = rv[j, k]
                         val[c, slot, 3 + k] = vv[j, k]
-    for i in range(nv):
-        c = n_veh + i
-        slot = _link_send(c, t, delay, u_loss[c] < loss_p, due, sent, head, count)
-        if slot >= 0:
-            for k in range(3):
-                val[c, slot, k] = rl[k]
-                val[c, slot, 3 + k] = vl[k]
-    # receive: own state fresh, the others' and the load's as held
+    if load_over_link:
+        for i in range(nv):
+            c = n_veh + i
+            slot = _link_send(c, t, delay, u_loss[c] < loss_p, due, sent, head, count)
+            if slot >= 0:
+                for k in range(3):
+                    val[c, slot, k] = rl[i, k]
+                    val[c, slot, 3 + k] = vl[i, k]
+    # receive: own state fresh, the others' as held, the load's as held (over the link) or fresh
     for i in range(nv):
         for j in range(nv):
             if j == i:
@@ -252,11 +261,16 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
                 for k in range(3):
                     view_r[i, j, k] = held[c, k]
                     view_v[i, j, k] = held[c, 3 + k]
-        c = n_veh + i
-        _link_receive(c, t, 6, due, sent, val, head, count, held, held_sent)
-        for k in range(3):
-            view_rl[i, k] = held[c, k]
-            view_vl[i, k] = held[c, 3 + k]
+        if load_over_link:
+            c = n_veh + i
+            _link_receive(c, t, 6, due, sent, val, head, count, held, held_sent)
+            for k in range(3):
+                view_rl[i, k] = held[c, k]
+                view_vl[i, k] = held[c, 3 + k]
+        else:
+            for k in range(3):
+                view_rl[i, k] = rl[i, k]
+                view_vl[i, k] = vl[i, k]
 
 
 # --------------------------------------------------------------------------- reference

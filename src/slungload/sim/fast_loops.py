@@ -55,7 +55,8 @@ IN_T, IN_COUNT, IN_RESIDUAL, IN_VEHICLE, IN_VEC, IN_SIZE = 0, 1, 2, 3, 4, 10
 # loop constants (float array)
 LP_DT, LP_CTRL_DT, LP_N_STEPS, LP_CTRL_EVERY, LP_INNER_EVERY, LP_RECORD_EVERY = 0, 1, 2, 3, 4, 5
 LP_M, LP_ML, LP_MTOT, LP_COOP, LP_LEVER, LP_SBUS_MIN, LP_SBUS_MAX, LP_OMEGA_MAX = 6, 7, 8, 9, 10, 11, 12, 13
-LP_ALPHA_TOL, LP_ALPHA_MAXIT, LP_VC_AFF, LP_YAW, LP_LINK_MODE, LP_DELAY, LP_LOSS, LP_SIZE = 14, 15, 16, 17, 18, 19, 20, 21
+LP_ALPHA_TOL, LP_ALPHA_MAXIT, LP_VC_AFF, LP_YAW, LP_LINK_MODE, LP_DELAY, LP_LOSS = 14, 15, 16, 17, 18, 19, 20
+LP_ONBOARD, LP_SIZE = 21, 22  # 1: the load's state sensed on board (eta_load added), 0: sent over the link
 COOP_CTC, COOP_VC, COOP_SDC = 0, 1, 2
 REUSE_DIAGNOSTICS_AS_K1 = True  # False: hifi.step as the reference calls it (bit-identical, ~20 % slower)
 
@@ -72,6 +73,21 @@ def _same_view(view_r, view_v, view_rl, view_vl, start_i, start_0, i):
         if view_rl[i, k] != view_rl[0, k] or view_vl[i, k] != view_vl[0, k] or start_i[k] != start_0[k]:
             return False
     return True
+
+
+@njit(cache=True, inline="always")
+def _load_inputs(x, lo, onboard, eta_load_row, rl, vl):
+    """``sim.views.load_inputs``: row i of (rl, vl) is what vehicle i's view is given of the load,
+    its on-board measurement (true state + its noise row, ``PayloadSensor.measure``) or the true
+    state to send over the link."""
+    for i in range(rl.shape[0]):
+        for k in range(3):
+            if onboard:
+                rl[i, k] = x[lo + k] + eta_load_row[i, k]
+                vl[i, k] = x[lo + 3 + k] + eta_load_row[i, 3 + k]
+            else:
+                rl[i, k] = x[lo + k]
+                vl[i, k] = x[lo + 3 + k]
 
 
 # error_model="numpy" on the loop kernels (and what is inlined into them): a float division by
@@ -162,14 +178,15 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
 
 
 @njit(cache=True, error_model="numpy")
-def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
+def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, eta_load,
                link, u_loss, ref, coop, stacks, rec, info):
     """Plant steps k0 <= k < k1 of ``run_hifi`` (constant or no wind, CTC, VC or SDC).
 
     lp : loop constants (LP_*); x : plant state; params : ``hifi.pack_hifi`` (its inflow warm
     start is updated as the reference's); omega_sat : (nv, nr) held rotor-speed command;
     wind : (nv + 1, 3) constant wind; eta : (k1 - k0, nv, 12) scaled sensor noise of this chunk;
-    u_loss : (controller steps in the chunk, channels) link uniforms;
+    eta_load : (controller steps in the chunk, nv, 6) scaled on-board load-sensor noise (read
+    only when lp[LP_ONBOARD]; otherwise one row of zeros); u_loss : (controller steps in the chunk, channels) link uniforms;
     link = (primed, chan, due, sent, val, head, count, held, held_sent);
     ref = (rc, segs, waypoints, rs, ro); coop = (ctc consts, (w, w_prev, n_solved), ctc_alpha, d_bar,
     thrust_cmd, the SDC state as :func:`_sdc_update` takes it): the loop reads the parts of the law
@@ -193,6 +210,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
     coop_kind = int(lp[LP_COOP])
     ideal_link = lp[LP_DELAY] == 0.0 and lp[LP_LOSS] == 0.0  # fast_blocks.ideal_link_views
     lever = lp[LP_LEVER] > 0.5
+    onboard = lp[LP_ONBOARD] > 0.5
     nv, nr = int(params[hifi.P_NV]), int(params[hifi.P_NR])
     ns = 13 + nr
     lo = nv * ns
@@ -206,6 +224,8 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
     view_v = np.empty((nv, nv, 3))
     view_rl = np.empty((nv, 3))
     view_vl = np.empty((nv, 3))
+    load_r = np.empty((nv, 3))
+    load_v = np.empty((nv, 3))
     u_ctc = np.empty((nv, 3))
     sp = np.empty(10)
     cmd = np.empty((nv, nr))
@@ -232,11 +252,12 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta,
                     s += x[i * ns + j]
                 cog[j] = (m * s + ml * x[lo + j]) / M  # (16)
             reference_sample(t, pv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
+            _load_inputs(x, lo, onboard, eta_load[i_ctrl if onboard else 0], load_r, load_v)
             if ideal_link:
-                ideal_link_views(mp, mv, x[lo:lo + 3], x[lo + 3:lo + 6], view_r, view_v, view_rl, view_vl)
+                ideal_link_views(mp, mv, load_r, load_v, view_r, view_v, view_rl, view_vl)
             else:
                 link_views(t, int(lp[LP_LINK_MODE]), lp[LP_DELAY], lp[LP_LOSS], primed, chan, u_loss[i_ctrl], mp, mv,
-                           x[lo:lo + 3], x[lo + 3:lo + 6], due, sent, val, head, count, held, held_sent,
+                           load_r, load_v, due, sent, val, head, count, held, held_sent,
                            view_r, view_v, view_rl, view_vl)
             i_ctrl += 1
             if coop_kind != COOP_VC:  # CTC or SDC: ThrustSetpoint(u_i, yaw 0) to each stack
@@ -393,13 +414,14 @@ def pointmass_rk4_into(x, k1, u, p, dt, work, tension):
 
 
 @njit(cache=True, error_model="numpy")
-def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
+def pointmass_chunk(k0, k1, lp, x, p, u, eta_load, link, u_loss, ref, coop, rec, info):
     """Plant steps k0 <= k < k1 of ``run_pointmass`` with the CTC or the SDC (lp[LP_COOP]; true
     states through the link).
 
     Arguments as :func:`hifi_chunk`; u : (2, 3) held thrust forces; rec without the attitude,
     rotor and wind signals.
     """
+    onboard = lp[LP_ONBOARD] > 0.5
     primed, chan, due, sent, val, head, count, held, held_sent = link
     rc, segs, waypoints, rs, ro = ref
     c_ctc, ctc_warm, ctc_alpha, d_bar, thrust_cmd, sdc = coop
@@ -419,6 +441,8 @@ def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
     view_v = np.empty((2, 2, 3))
     view_rl = np.empty((2, 3))
     view_vl = np.empty((2, 3))
+    load_r = np.empty((2, 3))
+    load_v = np.empty((2, 3))
     xd = np.empty(18)
     ten = np.empty(2)
     ten_stage = np.empty(2)
@@ -435,11 +459,12 @@ def pointmass_chunk(k0, k1, lp, x, p, u, link, u_loss, ref, coop, rec, info):
             for j in range(3):
                 cog[j] = (m * (rv[0, j] + rv[1, j]) + ml * x[12 + j]) / M  # (16)
             reference_sample(t, rv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
+            _load_inputs(x, 12, onboard, eta_load[i_ctrl if onboard else 0], load_r, load_v)
             if ideal_link:
-                ideal_link_views(rv, vv, x[12:15], x[15:18], view_r, view_v, view_rl, view_vl)
+                ideal_link_views(rv, vv, load_r, load_v, view_r, view_v, view_rl, view_vl)
             else:
                 link_views(t, int(lp[LP_LINK_MODE]), lp[LP_DELAY], lp[LP_LOSS], primed, chan, u_loss[i_ctrl], rv, vv,
-                           x[12:15], x[15:18], due, sent, val, head, count, held, held_sent,
+                           load_r, load_v, due, sent, val, head, count, held, held_sent,
                            view_r, view_v, view_rl, view_vl)
             i_ctrl += 1
             if coop_kind == COOP_SDC:

@@ -3,17 +3,22 @@
 Rates (zero-order hold between updates):
   - plant: fixed-step RK4 at ``sim.dt`` (200 Hz), rotor inflow solved at every RK stage;
   - sensors: every plant step (noise on Euler angles and body rates, sensor mounting offset);
-  - cooperative layer (CTC or VC) and each vehicle's PX4 position/acceleration path:
-    every ``sim.controller_dt`` (100 Hz); the agents exchange states through the delayed,
-    lossy link (own state fresh, the other vehicle's and the load's ``link.delay`` late);
+  - cooperative layer (CTC, VC or SDC) and each vehicle's PX4 position/acceleration path:
+    every ``sim.controller_dt`` (100 Hz); each gets its FormationView from ``sim.views``:
+    ``link.mode = "peers"`` (= "exchange"): own navigation solution fresh, the other
+    vehicle's ``link.delay`` late through the delayed, lossy link; "uniform": the whole view
+    late. The load's state per ``sensors.payload_source``: "onboard" (default) each vehicle
+    senses it itself at this rate (model.sensors.PayloadSensor, fresh, optional noise);
+    "link" the true state is sent over the link;
   - attitude and body-rate loops and the allocation: ``px4.rate_loop_hz`` (200 Hz);
   - rotor-speed commands -> SBUS counts (clipped to [sbus_min, sbus_max]) -> shaft-speed
     command -> first-order motor lag (inside the plant state);
   - wind: sampled at every plant step at each body.
 
-Randomness: one ``np.random.SeedSequence(sim.seed)`` spawns independent streams for each
-vehicle's sensors, the link and the wind, so changing one (e.g. turning the wind on) does not
-change the others' draws.
+Randomness: one ``np.random.SeedSequence(sim.seed)`` spawns independent streams, in this
+order: each vehicle's sensors, the link, the wind, then each vehicle's on-board load sensor
+(children nv + 2 + i, added after the others so that they keep their draws). Changing one
+(e.g. turning the wind on) does not change the others' draws.
 """
 from __future__ import annotations
 
@@ -33,7 +38,7 @@ from slungload.model.sensors import VehicleSensors
 from slungload.model.wind import WindField
 from slungload.scenario.spec import Scenario
 from slungload.sim.result import EndReason, Result, ResultBuilder
-from slungload.sim.views import make_exchange
+from slungload.sim.views import load_inputs, make_exchange, make_payload_sensors
 
 
 def make_cooperative_controller(sc: Scenario):
@@ -64,14 +69,15 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
     nr = int(params[hifi.P_NR])
     x = hifi.initial_state(sc, trim, params)
     ss = np.random.SeedSequence(sc.sim.seed)
-    seeds = ss.spawn(nv + 2)
+    seeds = ss.spawn(2 * nv + 2)  # sensors..., link, wind, on-board load sensors...
     sensors = [VehicleSensors.for_scenario(sc) for _ in range(nv)]
     for i in range(nv):
         sensors[i].reset(np.random.default_rng(seeds[i]))
-    exchange = make_exchange(nv, sc.link)
+    exchange = make_exchange(nv, sc.link, sc.sensors.payload_source)
     exchange.reset(np.random.default_rng(seeds[nv]))
     wind = WindField(sc.wind, sc.atmosphere.field_elevation)
     wind.reset(np.random.default_rng(seeds[nv + 1]))
+    load_sensors = make_payload_sensors(sc, seeds[nv + 2:])
     stacks = [PX4FlightStack(sc, i) for i in range(nv)]
     for s in stacks:
         s.reset()
@@ -118,9 +124,11 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
         if k % ctrl_every == 0:
             r_cog = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
             rs = ref.sample(t, st.p, r_cog, sc.sim.controller_dt)
-            # what the agents exchange: their own navigation solutions and the load's state
+            # what the agents exchange (their own navigation solutions) and the load's state,
+            # sensed on board by each vehicle or sent over the link
+            rl_view, vl_view = load_inputs(load_sensors, st.p_load, st.v_load)
             views = exchange.views(t, np.array([mm.p for mm in meas]), np.array([mm.v for mm in meas]),
-                                   st.p_load, st.v_load)
+                                   rl_view, vl_view)
             try:
                 sps = coop.update(t, views, rs)
             except AlphaSolveError as exc:

@@ -2,12 +2,17 @@
 
 Fixed-step RK4 at ``sim.dt`` (200 Hz); the cooperative controller runs every
 ``sim.controller_dt`` (100 Hz) and its thrust forces are held (zero-order hold) in between.
-This is the design model's loop: the controller sees the true states. With
-``sim.pointmass_link = true`` each vehicle instead sees the other vehicle and the load as they
-were ``link.delay`` seconds earlier (its own state fresh), with the scenario's packet loss
-(hold the last value received). Off by default: with the paper's 0.04 s the CTC destabilises
-the cable's axial mode in this plant, which has no flight stack to filter the thrust (see
-docs/reproduction.md).
+This is the design model's loop: the controller sees the true states (the load's plus the
+on-board noise ``sensors.payload_pos_noise_m`` / ``payload_vel_noise_m_s`` when
+``sensors.payload_source = "onboard"``; zero by default). With ``sim.pointmass_link = true``
+the views go through the scenario's link as in the hi-fi loop (``link.mode``: 'peers' the
+other vehicle ``link.delay`` late, own state fresh, the load's per ``payload_source``;
+'uniform' the whole view late), with its packet loss (hold the last value received). Off by
+default: with the paper's 0.04 s on the load's state the CTC destabilises the cable's axial
+mode in this plant, which has no flight stack to filter the thrust (see docs/reproduction.md).
+
+Randomness: the link draws from ``default_rng(SeedSequence(sim.seed))``, each vehicle's
+on-board load sensor from child i of ``SeedSequence(sim.seed).spawn(nv)``.
 """
 from __future__ import annotations
 
@@ -22,7 +27,7 @@ from slungload.model.geometry import initial_load_position, trim_for
 from slungload.scenario.spec import Scenario
 from slungload.scenario.spec import LinkParams
 from slungload.sim.result import EndReason, Result, ResultBuilder
-from slungload.sim.views import make_exchange
+from slungload.sim.views import load_inputs, make_exchange, make_payload_sensors
 
 
 def initial_conditions(sc: Scenario):
@@ -56,8 +61,9 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
         ctrl = CooperativeTransportController(sc)
     ctrl.reset()
     rng = np.random.default_rng(np.random.SeedSequence(sc.sim.seed))
-    link = make_exchange(2, link_params)
+    link = make_exchange(2, link_params, sc.sensors.payload_source)
     link.reset(rng)
+    load_sensors = make_payload_sensors(sc, np.random.SeedSequence(sc.sim.seed).spawn(2))
 
     dt = sc.sim.dt
     ratio = int(round(sc.sim.controller_dt / dt))
@@ -74,7 +80,8 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
             cog = (sc.vehicle.mass * rv.sum(axis=0) + sc.payload.mass * rl) / sc.total_mass
             rs = ref.sample(t, rv, cog, sc.sim.controller_dt)
             try:
-                sps = ctrl.update(t, link.views(t, rv, vv, rl, vl), rs)
+                rl_view, vl_view = load_inputs(load_sensors, rl, vl)
+                sps = ctrl.update(t, link.views(t, rv, vv, rl_view, vl_view), rs)
             except AlphaSolveError as exc:
                 reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
                 break

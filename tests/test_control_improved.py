@@ -81,12 +81,16 @@ def test_placed_poles_are_eigenvalues_of_the_continuous_loop(swing, cog, sigma, 
         assert np.min(np.abs(ev - target)) < 1e-6
 
 
-def test_shipped_gains_stability_margin():
+@pytest.mark.parametrize("source", ["link", "onboard"])
+def test_shipped_gains_stability_margin(source):
     """The shipped SDC gains on TC1, continuous and sampled (0.04 s delay, ZOH, actuator lag):
     every mode decays faster than 0.1 1/s, every CoG mode faster than 0.5 1/s, swing damping
     above 0.7 (placed: 0.716; the delay and lag raise it), the other oscillatory modes above 0.5
-    (cable stretch excepted); and across the plane no softer than PX4 against a slow force."""
-    ctx = tu.Context.of(SC)
+    (cable stretch excepted); and across the plane no softer than PX4 against a slow force.
+    Both readings of the load's state: over the link (4 periods late, as the gains were tuned)
+    and sensed on board (fresh)."""
+    sc = SC.replace(**{"sensors.payload_source": source})
+    ctx = tu.Context.of(sc)
     rep = tu.evaluate(ctx, "sdc", SC.sdc, with_tilt=False)
     for s in (rep.summary_continuous, rep.summary_sampled):
         assert s["max_real"] < -0.1
@@ -96,12 +100,13 @@ def test_shipped_gains_stability_margin():
     assert tu.slow_force_stiffness(SC, SC.sdc) >= 1.0
 
 
-def test_sampled_linear_model_predicts_the_delayed_nonlinear_loop():
+@pytest.mark.parametrize("source", ["link", "onboard"])
+def test_sampled_linear_model_predicts_the_delayed_nonlinear_loop(source):
     """Regression guard of the sampled model: a 5 cm swing released in the point-mass loop with
-    the 0.04 s link on (each vehicle sees the load 4 periods late) follows the linear
-    prediction to 1e-4 m over 8 s."""
+    the 0.04 s link on (each vehicle sees the other 4 periods late, and the load too when it is
+    sent over the link) follows the linear prediction to 1e-4 m over 8 s."""
     over = {"sim.pointmass_link": True, "reference.offset": [0.0, 0.0, 0.0], "initial.load_offset": [0.05, 0, 0],
-            "sim.t_final": 8.0, "drag": False}
+            "sim.t_final": 8.0, "drag": False, "sensors.payload_source": source}
     sc = load_scenario("tc1", model="pointmass", controller="sdc", **over)
     res = run(sc)
     ctx = tu.Context.of(sc, actuator_lag=0.0)
@@ -127,8 +132,9 @@ def test_sampled_linear_model_predicts_the_delayed_nonlinear_loop():
 
 def test_the_ctc_sampled_loop_is_unstable_where_the_sdcs_is_not():
     """The finding the SDC answers: with the paper's 0.04 s delay the CTC's cancellation term
-    destabilises the sampled loop (for its paper gains); the SDC's loop is stable."""
-    ctx = tu.Context.of(SC)
+    destabilises the sampled loop (for its paper gains) when the load's state is sent over the
+    link; the SDC's loop is stable."""
+    ctx = tu.Context.of(SC.replace(**{"sensors.payload_source": "link"}))
     assert tu.evaluate(ctx, "ctc", SC.gains, with_tilt=False).summary_sampled["max_real"] > 1.0
     assert tu.evaluate(ctx, "sdc", SC.sdc, with_tilt=False).summary_sampled["max_real"] < 0.0
 

@@ -47,20 +47,27 @@ def test_sampled_loop_without_delay_or_lag_tends_to_the_continuous_one(ctx):
 
 
 def test_link_delays_follow_the_link_mode():
-    d = tu.link_delays(SC)
-    np.testing.assert_array_equal(d, [[0, 4, 4], [4, 0, 4]])
-    u = tu.link_delays(load_scenario("tc1", **{"link.mode": "uniform"}))
-    np.testing.assert_array_equal(u, [[4, 4, 4], [4, 4, 4]])
+    d = tu.link_delays(SC)  # peers, the load on board: only the other vehicle is late
+    np.testing.assert_array_equal(d, [[0, 4, 0], [4, 0, 0]])
+    for mode in ("peers", "exchange"):  # the load over the link: it is late too
+        d = tu.link_delays(load_scenario("tc1", **{"link.mode": mode, "sensors.payload_source": "link"}))
+        np.testing.assert_array_equal(d, [[0, 4, 4], [4, 0, 4]])
+    for source in ("onboard", "link"):
+        u = tu.link_delays(load_scenario("tc1", **{"link.mode": "uniform", "sensors.payload_source": source}))
+        np.testing.assert_array_equal(u, [[4, 4, 4], [4, 4, 4]])
     with pytest.raises(ScenarioError) as exc:
         tu.link_delays(load_scenario("tc1", **{"link.delay": 0.015}))
     assert exc.value.field == "link.delay"
 
 
-def test_ctc_delay_instability_does_not_depend_on_its_gains(ctx):
+def test_ctc_delay_instability_does_not_depend_on_its_gains():
     """The cancellation term (31) has no gain in it: no CTC gain set survives the 0.04 s delay
-    in the sampled loop, while every one of them is stable with no delay and no lag."""
+    on the load's state (sent over the link) in the sampled loop, while every one of them is
+    stable with no delay and no lag."""
     rng = np.random.default_rng(0)
-    ctx0 = tu.Context.of(SC, actuator_lag=0.0, delay=0.0)
+    sc_link = load_scenario("tc1", **{"sensors.payload_source": "link"})
+    ctx = tu.Context.of(sc_link)
+    ctx0 = tu.Context.of(sc_link, actuator_lag=0.0, delay=0.0)
     for _ in range(4):
         x = rng.uniform(np.log(0.05), np.log(5.0), 8)
         g = tu._ctc_from(SC, x)

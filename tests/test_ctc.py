@@ -112,6 +112,48 @@ def test_cable_force_deviation_is_cancelled():
             np.testing.assert_allclose(xd[sl], expected, atol=1e-8 * G0)
 
 
+def _cancellation(i, rv, vv, rl, vl, r_r, v_r):
+    """λ_i ν_i + μ_i Σ d̄_i of (31)-(37) for vehicle i: u_i - ū_i - m K_z (z_i + R α) at α = 0,
+    from the kernel (31) and, independently, from the readable transcription."""
+    rho, sigma, delta, eps = error_variables(rv, vv, rl, vl, r_r, v_r, D.trim.d_bar, D.m, D.ml)
+    zero = np.zeros(3)
+    kz = D.m * (D.k_delta * delta[i] + D.k_eps * eps[i])
+    kern = ctc_thrust_kernel(i, delta, eps, rho, zero, C) - D.trim.u_bar[i] - kz
+    ref = ctc_thrust_reference(D, i, delta, eps, rho, zero) - D.trim.u_bar[i] - kz
+    np.testing.assert_allclose(kern, ref, rtol=1e-12, atol=1e-9)
+    # it is f̄_li - f_li, the cable force's deviation from trim (design-model Hooke cable)
+    c = rl - rv[i]
+    f = D.K * (np.linalg.norm(c) - D.L) * c / np.linalg.norm(c)
+    cb = D.trim.c_bar[i]
+    fbar = D.K * (np.linalg.norm(cb) - D.L) * cb / np.linalg.norm(cb)
+    np.testing.assert_allclose(kern, fbar - f, rtol=1e-9, atol=1e-7)
+    return kern, rho
+
+
+def test_cable_force_cancellation_needs_only_the_own_and_the_load_state():
+    """ν_i = M ρ - (m + m_l) δ_i - m δ_j: the other vehicle's position enters M ρ as -m r_j and
+    -m δ_j as +m r_j, and cancels, so λ_i ν_i + μ_i Σ d̄_i depends on r_i, r_l (and r_r) only.
+    With the load's state sensed on board and the own state fresh (link.mode = 'peers') the
+    cancellation sees no delay at all (issue 12); the peer enters u_i only through α (ρ, σ)."""
+    rng = np.random.default_rng(12)
+    for _ in range(30):
+        rv, vv, rl, vl, r_r, v_r = _random_state(rng)
+        for i in range(2):
+            j = 1 - i
+            base, rho = _cancellation(i, rv, vv, rl, vl, r_r, v_r)
+            scale = np.linalg.norm(base) + D.K * D.L
+            for _ in range(5):
+                rv2, vv2 = rv.copy(), vv.copy()
+                dr = rng.normal(size=3) * 2.0
+                rv2[j] += dr  # the peer, anywhere near (metres) ...
+                vv2[j] += rng.normal(size=3) * 2.0  # ... at any velocity
+                moved, rho2 = _cancellation(i, rv2, vv2, rl, vl, r_r, v_r)
+                assert np.max(np.abs(moved - base)) <= 1e-12 * scale
+                np.testing.assert_allclose(rho2 - rho, -D.m / D.M * dr, atol=1e-12)  # while ρ (so α) saw it
+            rl2 = rl + rng.normal(size=3) * 0.05  # the load, by contrast, does move it
+            assert np.max(np.abs(_cancellation(i, rv, vv, rl2, vl, r_r, v_r)[0] - base)) > 1e-3 * D.K * 0.05
+
+
 def test_slow_manifold_gives_cog_acceleration_Kx_x():
     """On δ_i = -α, ε_i = 0 the CoG accelerates as K_x x, i.e. dσ/dt = -K_x x (A17)."""
     p = pm.pack_pointmass(SC, damping=False, drag=False)

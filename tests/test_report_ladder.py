@@ -12,7 +12,9 @@ def test_ladder_rungs_and_the_delay_instability():
     for name in ("design model", "hi-fi, ideal", "+ BEMT rotors"):
         assert by[name].end_reason == "time_up", by[name]
         assert by[name].cog_error_end < 0.5  # BEMT: the 1.5 % thrust mismatch sinks it ~0.25 m by 2.5 s
-    # ... with the paper's 0.04 s on what the agents exchange it diverges within 2 s (K t_d negative damping)
+    # ... with the paper's 0.04 s on what the agents exchange, the load's state among it (the rung
+    # pins sensors.payload_source = "link"), it diverges within 2 s (K t_d negative damping)
+    assert by["+ 0.04 s, exchange"].overrides["sensors.payload_source"] == "link"
     paper = by["+ 0.04 s, exchange"]
     assert paper.end_reason in ("crashed", "diverged", "solver_failed")
     assert paper.t_end < 2.0

@@ -47,9 +47,17 @@ def _assert_close(fast, ref, tol=TOL):
 
 
 HIFI_CASES = [
-    # the paper's set-up: CTC with the 0.04 s delay loses the load at ~1.5 s (docs/reproduction.md);
-    # both engines must crash at the same step with the same message
+    # the load's state over the link with the paper's 0.04 s (the reading before issue 12): the CTC
+    # loses the load at ~1.5 s (docs/reproduction.md); both engines must crash at the same step
+    # with the same message
+    ("tc1", "ctc", 2.0, {"sensors.payload_source": "link"}),
+    ("tc1", "ctc", 2.0, {"sensors.payload_source": "link", "link.mode": "peers", "link.loss_probability": 0.2}),
+    # the shipped reading (load on board, fresh; delay on the peer), without and with load-sensor noise
     ("tc1", "ctc", 2.0, {}),
+    ("tc2", "ctc", 2.0, {"sensors.payload_pos_noise_m": 0.02, "sensors.payload_vel_noise_m_s": 0.05,
+                         "link.loss_probability": 0.2, "sim.seed": 4}),
+    ("tc1", "ctc", 2.0, {"link.mode": "uniform", "sensors.payload_pos_noise_m": 0.02,
+                         "sensors.payload_vel_noise_m_s": 0.05}),
     ("tc1", "vc", 3.0, {"link.loss_probability": 0.2, "sensors.lever_arm_correction": False}),
     ("tc2", "ctc", 3.0, {"link.delay": 0.0, "link.mode": "uniform", "link.loss_probability": 0.1}),
     # a mission that switches waypoints within the run, on the px4 S-curve
@@ -72,6 +80,11 @@ SDC_HIFI_CASES = [
     ("tc2", "sdc", 4.0, {"reference.kind": "px4", "reference.waypoint_hold": 0.3,
                          "reference.waypoint_radius": 6.0}),
     ("tc2", "sdc", 3.0, {"reference.kind": "step", "wind.kind": "constant", "wind.mean_ned": [1.5, 0.5, 0.0]}),
+    # the load over the link: the SDC predicts it over the delay (on board it is fresh, not predicted)
+    ("tc1", "sdc", 3.0, {"reference.kind": "quintic", "reference.t_start": 0.5, "reference.duration": 2.0,
+                         "sensors.payload_source": "link", "sensors.payload_pos_noise_m": 0.05}),
+    ("tc1", "sdc", 3.0, {"reference.kind": "quintic", "reference.t_start": 0.5, "reference.duration": 2.0,
+                         "sensors.payload_pos_noise_m": 0.01, "sensors.payload_vel_noise_m_s": 0.03}),
 ]
 
 
@@ -92,6 +105,16 @@ POINTMASS_CASES = [
     ("tc1", 20.0, {"controller": "sdc", "reference.kind": "quintic", "sim.pointmass_link": True,
                    "link.mode": "uniform", "link.delay": 0.02, "link.loss_probability": 0.2}),
     ("tc2", 60.0, {"controller": "sdc", "reference.kind": "px4"}),
+    # where the load's state comes from and where the delay acts (issue 12)
+    ("tc1", 10.0, {"sim.pointmass_link": True}),  # on board, delay on the peer (the shipped reading)
+    ("tc1", 10.0, {"sim.pointmass_link": True, "sensors.payload_source": "link", "link.loss_probability": 0.2}),
+    ("tc1", 10.0, {"sim.pointmass_link": True, "sensors.payload_pos_noise_m": 0.01,
+                   "sensors.payload_vel_noise_m_s": 0.03, "link.loss_probability": 0.2, "sim.seed": 2}),
+    ("tc1", 10.0, {"sensors.payload_pos_noise_m": 0.01, "sensors.payload_vel_noise_m_s": 0.03}),  # ideal link
+    ("tc2", 20.0, {"sim.pointmass_link": True, "link.mode": "uniform", "link.delay": 0.02,
+                   "sensors.payload_pos_noise_m": 0.01, "sensors.payload_vel_noise_m_s": 0.03}),
+    ("tc1", 10.0, {"controller": "sdc", "sim.pointmass_link": True, "sensors.payload_pos_noise_m": 0.01}),
+    ("tc1", 10.0, {"controller": "sdc", "sim.pointmass_link": True, "sensors.payload_source": "link"}),
 ]
 
 
@@ -361,24 +384,25 @@ def test_cache_policy_leaves_a_user_setting_alone(monkeypatch):
 def test_failed_runs_end_alike():
     """A run that fails (here: the hi-fi CTC losing the load) keeps what was recorded and the
     same typed end reason in both engines."""
-    sc = load_scenario("tc1", **{"sim.t_final": 2.0})
+    sc = load_scenario("tc1", **{"sim.t_final": 2.0, "sensors.payload_source": "link"})
     fast = run_fast(sc)
     assert fast.end_reason is EndReason.CRASHED and 1.0 < fast.t[-1] < 2.0
 
 
 def test_ideal_link_views_equal_the_rings():
     """With delay 0 and no loss every packet arrives the instant it is sent: the shortcut the
-    loops take (ideal_link_views) must give what the ring buffers deliver, in both modes. The
-    rings are forced with a loss probability no uniform falls below (1e-300 against 0.5)."""
+    loops take (ideal_link_views) must give what the ring buffers deliver, in every mode and with
+    the load's state over the link or on board (one row per vehicle). The rings are forced with a
+    loss probability no uniform falls below (1e-300 against 0.5)."""
     from slungload.scenario.spec import LinkParams
     from slungload.sim.fast import pack_link
 
     rng = np.random.default_rng(9)
-    for mode in ("exchange", "uniform"):
-        _, n_ch, link = pack_link(LinkParams(delay=0.0, mode=mode), 2, 0.01)
-        mode_id = fb.LK_UNIFORM if mode == "uniform" else fb.LK_EXCHANGE
+    for mode, source in (("peers", "link"), ("peers", "onboard"), ("exchange", "link"), ("uniform", "onboard")):
+        mode_id, n_ch, link = pack_link(LinkParams(delay=0.0, mode=mode), 2, 0.01, source)
+        assert n_ch == (2 if mode == "uniform" or source == "onboard" else 4)  # peer (+ load) channels
         for k in range(5):
-            rv, vv, rl, vl = rng.normal(size=(2, 3)), rng.normal(size=(2, 3)), rng.normal(size=3), rng.normal(size=3)
+            rv, vv, rl, vl = (rng.normal(size=(2, 3)) for _ in range(4))
             ring = [np.empty((2, 2, 3)), np.empty((2, 2, 3)), np.empty((2, 3)), np.empty((2, 3))]
             fb.link_views(0.01 * k, mode_id, 0.0, 1e-300, *link[:2], np.full(n_ch, 0.5), rv, vv, rl, vl, *link[2:],
                           *ring)
@@ -386,4 +410,4 @@ def test_ideal_link_views_equal_the_rings():
             fb.ideal_link_views(rv, vv, rl, vl, *ideal)
             for a, b in zip(ring, ideal):
                 assert np.array_equal(a, b)
-            assert np.array_equal(ideal[0][1], rv) and np.array_equal(ideal[3][0], vl)
+            assert np.array_equal(ideal[0][1], rv) and np.array_equal(ideal[3], vl)

@@ -10,10 +10,12 @@ flies one test case with one controller at increasing realism, one ingredient pe
     2  + sensor noise and frame/load drag
     3  + blade-element rotors (the paper's plant; ~1.5 % thrust mismatch with kT)
     4  + 0.04 s delay on the whole input of the cooperative layer (link.mode = "uniform")
-    5  + 0.04 s delay on what the agents exchange only (link.mode = "exchange", the default)
+    5  + 0.04 s delay on what the agents exchange only, the load's state among it
+       (link.mode = "peers", sensors.payload_source = "link": the default before issue 12)
 
 Each rung is an ordinary scenario (overrides of the shipped file), so any row can be flown
-again with ``slungload run`` and the listed overrides.
+again with ``slungload run`` and the listed overrides. Rungs 4 and 5 pin the load's state to
+the link (``sensors.payload_source = "link"``): the shipped files now sense it on board.
 """
 from __future__ import annotations
 
@@ -30,8 +32,10 @@ RUNGS: tuple[tuple[str, str, dict], ...] = (
     ("+ noise, drag", "quadratic rotors, no delay",
      {"sim.rotor_model": "quadratic", "link.delay": 0.0}),
     ("+ BEMT rotors", "the paper's plant, no delay", {"link.delay": 0.0}),
-    ("+ 0.04 s, uniform", "whole controller input delayed", {"link.mode": "uniform"}),
-    ("+ 0.04 s, exchange", "the paper's set-up (default)", {}),
+    ("+ 0.04 s, uniform", "whole controller input delayed",
+     {"link.mode": "uniform", "sensors.payload_source": "link"}),
+    ("+ 0.04 s, exchange", "the peer's and the load's states delayed (the default before issue 12)",
+     {"link.mode": "peers", "sensors.payload_source": "link"}),
 )
 
 

@@ -172,17 +172,23 @@ def test_views_accept_one_load_state_or_one_per_vehicle():
     assert len(make_exchange(2, LinkParams(mode="peers"), "link").load_links) == 2
 
 
-def test_payload_sensor_draws_six_normals_whatever_the_sigmas():
+def test_payload_sensor_draws_six_normals_when_noisy_none_when_not():
     r, v = np.array([1.0, 2.0, 3.0]), np.array([0.5, 0.0, -0.5])
     quiet = PayloadSensor(SensorParams())
     quiet.reset(np.random.default_rng(1))
     assert all(np.array_equal(a, b) for a, b in zip(quiet.measure(r, v), (r, v)))
+    assert quiet.rng.bit_generator.state == np.random.default_rng(1).bit_generator.state  # nothing drawn
     noisy = PayloadSensor(SensorParams(payload_pos_noise_m=0.1, payload_vel_noise_m_s=0.2))
     noisy.reset(np.random.default_rng(1))
-    eta = np.random.default_rng(1).standard_normal(6)
-    rm, vm = noisy.measure(r, v)
-    np.testing.assert_array_equal(rm, r + 0.1 * eta[:3])
-    np.testing.assert_array_equal(vm, v + 0.2 * eta[3:])
+    eta = np.random.default_rng(1).standard_normal(12)
+    noisy.measure(r, v)
+    rm, vm = noisy.measure(r, v)  # the second call: draws 6 to 12
+    np.testing.assert_array_equal(rm, r + 0.1 * eta[6:9])
+    np.testing.assert_array_equal(vm, v + 0.2 * eta[9:])
+    half = PayloadSensor(SensorParams(payload_vel_noise_m_s=0.2))  # one sigma zero: still 6 per call
+    half.reset(np.random.default_rng(1))
+    half.measure(r, v)
+    np.testing.assert_array_equal(half.measure(r, v)[1], v + 0.2 * eta[9:])
     off = PayloadSensor(SensorParams(payload_pos_noise_m=0.1, enabled=False))
     off.reset(np.random.default_rng(1))
     assert np.array_equal(off.measure(r, v)[0], r)

@@ -24,7 +24,8 @@ noise level does not reshuffle the others.
 vehicle): the load's true position and velocity, fresh, plus optional white Gaussian noise
 (``payload_pos_noise_m``, ``payload_vel_noise_m_s``; zero by default, Assumption 1 read
 literally). Each call draws exactly 6 standard normals (3 position, 3 velocity) from its own
-Generator, whatever the sigmas are.
+Generator when either sigma is non-zero, whatever the other is; with both zero it draws none
+(there is nothing to add, and no other consumer shares the stream).
 """
 from __future__ import annotations
 
@@ -110,6 +111,7 @@ class PayloadSensor:
         self.params = params
         on = 1.0 if params.enabled else 0.0
         self.sigma = on * np.repeat([params.payload_pos_noise_m, params.payload_vel_noise_m_s], 3)
+        self.noisy = bool(np.any(self.sigma > 0))  # False: the measurement is the true state, no draws
         self.rng: np.random.Generator | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -117,8 +119,10 @@ class PayloadSensor:
 
     def measure(self, r_load, v_load) -> tuple[np.ndarray, np.ndarray]:
         """(r_l + n_r, v_l + n_v): the load's position [m] and velocity [m/s], NED, as this
-        vehicle senses them now (6 standard normals drawn per call)."""
+        vehicle senses them now (6 standard normals drawn per call when it is noisy)."""
         if self.rng is None:
             raise RuntimeError("PayloadSensor.measure before reset(rng)")
+        if not self.noisy:
+            return np.array(r_load, dtype=float), np.array(v_load, dtype=float)
         eta = self.rng.standard_normal(N_PAYLOAD_DRAWS) * self.sigma
         return np.asarray(r_load, float) + eta[0:3], np.asarray(v_load, float) + eta[3:6]

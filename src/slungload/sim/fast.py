@@ -16,9 +16,10 @@ Same draws, same order. The reference loop draws its randomness inside the loop;
 chunk of steps is pre-drawn in Python from the SAME ``np.random.Generator`` streams (spawned
 from ``SeedSequence(sim.seed)`` as the reference does) in the order the reference draws them:
 12 standard normals per vehicle per plant step (each vehicle its own stream), one uniform
-per link channel per controller step and, with the load's state sensed on board, 6 standard
-normals per vehicle per controller step (each vehicle's load sensor its own stream). A Generator gives the same numbers in one batch as in
-single draws, so both engines see identical noise and identical packet losses.
+per link channel per controller step and, with the load's state sensed on board with noise, 6
+standard normals per vehicle per controller step (each vehicle's load sensor its own stream). A
+Generator gives the same numbers in one batch as in single draws, so both engines see
+identical noise and identical packet losses.
 
 Same numbers, to a stated tolerance. Both engines evaluate the same compiled physics in the
 same order (the compiled twins repeat the Python blocks' operations). The one deliberate
@@ -27,8 +28,9 @@ point (see fast_loops), where the reference solves the rotor inflow a second tim
 numpy-vs-libm trigonometry in the Euler-angle noise leave last-bit differences (observed
 <= 1e-13 m, 1e-10 N over seconds of flight; the point-mass runs are identical to the bit).
 tests/test_sim_fast.py holds every recorded signal within 1e-6 (1 + max |reference|) of the
-reference on tc1/tc2, all three controllers, noise, delay and loss, every link mode, the load on board or over the link; same seed,
-same engine: identical arrays, bit for bit. Over a full 150 s mission the SBUS whole counts
+reference on tc1/tc2, all three controllers, noise, delay and loss, every link mode, the load
+on board (with and without its noise) or over the link; same seed, same engine: identical
+arrays, bit for bit. Over a full 150 s mission the SBUS whole counts
 turn the last-bit differences into occasional one-count differences: positions then agree
 to mm and the indicators to ~1e-4 (docs/performance.md).
 
@@ -212,13 +214,19 @@ def _loop_constants(sc: Scenario, coop: int, link: LinkParams, tol: float, n_ste
     lp[fl.LP_ALPHA_TOL], lp[fl.LP_ALPHA_MAXIT] = tol, CTC_MAXIT
     lp[fl.LP_LINK_MODE] = link_mode(link, sc.sensors.payload_source)
     lp[fl.LP_DELAY], lp[fl.LP_LOSS] = link.delay, link.loss_probability
-    lp[fl.LP_ONBOARD] = 1.0 if sc.sensors.payload_source == "onboard" else 0.0
+    lp[fl.LP_LOAD_NOISE] = 1.0 if _load_noisy(sc) else 0.0
     return lp
 
 
+def _load_noisy(sc: Scenario) -> bool:
+    """True when the load's state is sensed on board with noise (``PayloadSensor.noisy``)."""
+    return sc.sensors.payload_source == "onboard" and PayloadSensor(sc.sensors).noisy
+
+
 def _payload_rngs(sc: Scenario, seeds) -> list[np.random.Generator] | None:
-    """The on-board load sensors' streams (``sim.views.make_payload_sensors``), None over the link."""
-    if sc.sensors.payload_source != "onboard":
+    """The on-board load sensors' streams (``sim.views.make_payload_sensors``); None when they
+    draw nothing (the load over the link, or on board without noise)."""
+    if not _load_noisy(sc):
         return None
     return [np.random.default_rng(seed) for seed in seeds]
 
@@ -226,10 +234,9 @@ def _payload_rngs(sc: Scenario, seeds) -> list[np.random.Generator] | None:
 def _load_noise(rngs, n: int, nv: int, sigma: np.ndarray) -> np.ndarray:
     """(n, nv, 6) scaled on-board load noise of n controller steps, drawn as the reference draws
     it (``PayloadSensor.measure``: 6 normals per vehicle per step, each vehicle its own stream);
-    one row of zeros (never read) when the load's state is sent over the link."""
-    if rngs is None:
-        return np.zeros((1, nv, 6))
-    if n == 0:
+    one row of zeros (never read) when nothing is drawn. Drawing 96 000 normals for zeros was
+    ~20 % of an 80 s point-mass run."""
+    if rngs is None or n == 0:
         return np.zeros((1, nv, 6))
     return np.ascontiguousarray(np.stack([rng.standard_normal((n, 6)) * sigma for rng in rngs], axis=1))
 
@@ -358,7 +365,8 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
     params = hifi.pack_hifi(sc, rotor_model=rotor_model or sc.sim.rotor_model)
     nr = int(params[hifi.P_NR])
     x = np.ascontiguousarray(hifi.initial_state(sc, trim, params), dtype=float)
-    seeds = np.random.SeedSequence(sc.sim.seed).spawn(2 * nv + 2)  # as run_hifi: sensors..., link, wind, load sensors...
+    # as run_hifi: sensors..., link, wind, load sensors...
+    seeds = np.random.SeedSequence(sc.sim.seed).spawn(2 * nv + 2)
     sensor_rngs = [np.random.default_rng(seeds[i]) for i in range(nv)]
     sigmas = [VehicleSensors.for_scenario(sc).sigma for _ in range(nv)]
     link_rng = np.random.default_rng(seeds[nv])

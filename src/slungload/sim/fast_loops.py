@@ -56,7 +56,7 @@ IN_T, IN_COUNT, IN_RESIDUAL, IN_VEHICLE, IN_VEC, IN_SIZE = 0, 1, 2, 3, 4, 10
 LP_DT, LP_CTRL_DT, LP_N_STEPS, LP_CTRL_EVERY, LP_INNER_EVERY, LP_RECORD_EVERY = 0, 1, 2, 3, 4, 5
 LP_M, LP_ML, LP_MTOT, LP_COOP, LP_LEVER, LP_SBUS_MIN, LP_SBUS_MAX, LP_OMEGA_MAX = 6, 7, 8, 9, 10, 11, 12, 13
 LP_ALPHA_TOL, LP_ALPHA_MAXIT, LP_VC_AFF, LP_YAW, LP_LINK_MODE, LP_DELAY, LP_LOSS = 14, 15, 16, 17, 18, 19, 20
-LP_ONBOARD, LP_SIZE = 21, 22  # 1: the load's state sensed on board (eta_load added), 0: sent over the link
+LP_LOAD_NOISE, LP_SIZE = 21, 22  # 1: the load sensed on board with noise (eta_load added), 0: its state as it is
 COOP_CTC, COOP_VC, COOP_SDC = 0, 1, 2
 REUSE_DIAGNOSTICS_AS_K1 = True  # False: hifi.step as the reference calls it (bit-identical, ~20 % slower)
 
@@ -76,13 +76,13 @@ def _same_view(view_r, view_v, view_rl, view_vl, start_i, start_0, i):
 
 
 @njit(cache=True, inline="always")
-def _load_inputs(x, lo, onboard, eta_load_row, rl, vl):
+def _load_inputs(x, lo, noisy, eta_load_row, rl, vl):
     """``sim.views.load_inputs``: row i of (rl, vl) is what vehicle i's view is given of the load,
-    its on-board measurement (true state + its noise row, ``PayloadSensor.measure``) or the true
-    state to send over the link."""
+    its noisy on-board measurement (true state + its noise row, ``PayloadSensor.measure``) or
+    the true state (on board without noise, or to send over the link)."""
     for i in range(rl.shape[0]):
         for k in range(3):
-            if onboard:
+            if noisy:
                 rl[i, k] = x[lo + k] + eta_load_row[i, k]
                 vl[i, k] = x[lo + 3 + k] + eta_load_row[i, 3 + k]
             else:
@@ -186,7 +186,8 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, eta_load
     start is updated as the reference's); omega_sat : (nv, nr) held rotor-speed command;
     wind : (nv + 1, 3) constant wind; eta : (k1 - k0, nv, 12) scaled sensor noise of this chunk;
     eta_load : (controller steps in the chunk, nv, 6) scaled on-board load-sensor noise (read
-    only when lp[LP_ONBOARD]; otherwise one row of zeros); u_loss : (controller steps in the chunk, channels) link uniforms;
+    only when lp[LP_LOAD_NOISE]; otherwise one row of zeros);
+    u_loss : (controller steps in the chunk, channels) link uniforms;
     link = (primed, chan, due, sent, val, head, count, held, held_sent);
     ref = (rc, segs, waypoints, rs, ro); coop = (ctc consts, (w, w_prev, n_solved), ctc_alpha, d_bar,
     thrust_cmd, the SDC state as :func:`_sdc_update` takes it): the loop reads the parts of the law
@@ -210,7 +211,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, eta_load
     coop_kind = int(lp[LP_COOP])
     ideal_link = lp[LP_DELAY] == 0.0 and lp[LP_LOSS] == 0.0  # fast_blocks.ideal_link_views
     lever = lp[LP_LEVER] > 0.5
-    onboard = lp[LP_ONBOARD] > 0.5
+    load_noise = lp[LP_LOAD_NOISE] > 0.5
     nv, nr = int(params[hifi.P_NV]), int(params[hifi.P_NR])
     ns = 13 + nr
     lo = nv * ns
@@ -252,7 +253,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, r_sensor_b, eta, eta_load
                     s += x[i * ns + j]
                 cog[j] = (m * s + ml * x[lo + j]) / M  # (16)
             reference_sample(t, pv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
-            _load_inputs(x, lo, onboard, eta_load[i_ctrl if onboard else 0], load_r, load_v)
+            _load_inputs(x, lo, load_noise, eta_load[i_ctrl if load_noise else 0], load_r, load_v)
             if ideal_link:
                 ideal_link_views(mp, mv, load_r, load_v, view_r, view_v, view_rl, view_vl)
             else:
@@ -421,7 +422,7 @@ def pointmass_chunk(k0, k1, lp, x, p, u, eta_load, link, u_loss, ref, coop, rec,
     Arguments as :func:`hifi_chunk`; u : (2, 3) held thrust forces; rec without the attitude,
     rotor and wind signals.
     """
-    onboard = lp[LP_ONBOARD] > 0.5
+    load_noise = lp[LP_LOAD_NOISE] > 0.5
     primed, chan, due, sent, val, head, count, held, held_sent = link
     rc, segs, waypoints, rs, ro = ref
     c_ctc, ctc_warm, ctc_alpha, d_bar, thrust_cmd, sdc = coop
@@ -459,7 +460,7 @@ def pointmass_chunk(k0, k1, lp, x, p, u, eta_load, link, u_loss, ref, coop, rec,
             for j in range(3):
                 cog[j] = (m * (rv[0, j] + rv[1, j]) + ml * x[12 + j]) / M  # (16)
             reference_sample(t, rv, cog, ctrl_dt, rc, segs, waypoints, rs, ro)
-            _load_inputs(x, 12, onboard, eta_load[i_ctrl if onboard else 0], load_r, load_v)
+            _load_inputs(x, 12, load_noise, eta_load[i_ctrl if load_noise else 0], load_r, load_v)
             if ideal_link:
                 ideal_link_views(rv, vv, load_r, load_v, view_r, view_v, view_rl, view_vl)
             else:

@@ -417,6 +417,36 @@ def _runs_dataframe(records: Sequence[RunRecord]):
     return pd.DataFrame(rows)
 
 
+def _viewers_html(report: ReproductionReport) -> str:
+    """Offline 3-D viewers of TC1 and TC2 (report/animate.py): the CTC's run with the quintic
+    reference (or the first one flown) where it flew to the end, else the VC's."""
+    from html import escape
+
+    from slungload.report.animate import viewer_html
+
+    refs = report.settings["references"]
+    ref = "quintic" if "quintic" in refs else refs[0]
+    parts, with_js = [], True
+    for tc in ("tc1", "tc2"):
+        recs = [report.record(tc, v, ref) for v in ("ctc", "vc", "sdc")]
+        rec = next((r for r in recs if r is not None and r.result is not None and not r.failed
+                    and len(r.result.t) > 1), None)
+        if rec is None:
+            parts.append(f"<p>{tc.upper()}: no run flew to the end with reference '{escape(ref)}'.</p>")
+            continue
+        try:
+            snippet = viewer_html(rec.result, include_plotlyjs=with_js, div_id=f"viewer-{tc}")
+        except Exception as exc:  # a viewer that cannot be drawn costs the viewer, not the report
+            parts.append(f"<p class=bad>{tc.upper()}: viewer failed: {escape(type(exc).__name__)}: "
+                         f"{escape(str(exc))}</p>")
+            continue
+        with_js = False  # plotly.js once per page
+        parts.append(f"<h3>{tc.upper()}: <code>{escape(rec.name)}</code></h3>{snippet}")
+    return ("<p>Vehicles with their attitude, cables coloured by tension, the load and its trail, the "
+            "reference point. Drag to rotate; the slider scrubs time. The same viewer for any saved run: "
+            "<code>slungload animate RUN --out run.html</code> (or <code>.mp4</code>).</p>" + "".join(parts))
+
+
 def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: dict, *,
                  html: bool = True, ladder_records: Sequence[RunRecord] | None = None,
                  readings_records: Sequence[RunRecord] | None = None) -> ReproductionReport:
@@ -500,7 +530,9 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
         files.append(out / "tables" / "ctc_ladder.csv")
         report.extra_sections.append(("ladder", "The CTC from the design model to the paper's set-up and past it: "
                                       "a realism ladder", ladder_html(rows, *lad)))
-    order = ("headline", "readings", "ladder", "beyond")  # findings about the paper first, then beyond it
+    if html:
+        report.extra_sections.append(("formation", "The formation in 3-D (interactive)", _viewers_html(report)))
+    order = ("headline", "readings", "ladder", "beyond", "formation")  # findings about the paper first
     report.extra_sections.sort(key=lambda sec: order.index(sec[0]) if sec[0] in order else len(order))
     if html:
         report.html = write_report(report, out / "report.html")

@@ -113,7 +113,10 @@ def test_time_series_are_written_and_read_back(quick):
 def test_html_is_self_contained_with_every_table_and_figure(quick):
     _, report, _ = quick
     text = report.html.read_text(encoding="utf-8")
-    assert not re.search(r"https?://", text)
+    # nothing is fetched: no element loads a remote resource (plotly.js, embedded once for the
+    # 3-D viewers, mentions URLs in its own code, which load nothing)
+    assert not re.search(r"""<(script|img|link|iframe)\b[^>]*(src|href)\s*=\s*["']?(https?:)?//""", text)
+    assert not re.search(r"<script\b[^>]*\bsrc\s*=", text)  # every script is inline
     for t in report.tables:
         assert f'id="table{t.paper.number}-{t.reference}"' in text
     imgs = re.findall(r"<img [^>]*src=\"([^\"]+)\"", text)

@@ -30,15 +30,19 @@ def _record(variant, status, t_m, I_zeta, I_run, t_end=60.0):
 
 
 @pytest.mark.parametrize("ctc, vc, word", [
-    ((20.0, 30.0, 40.0), (20.0, 60.0, 80.0), "holds"),  # 0.5 of the VC's
-    ((20.0, 50.0, 60.0), (20.0, 60.0, 70.0), "weaker than claimed"),  # 0.83
-    ((20.0, 114.1, 114.1), (20.0, 114.2, 114.2), "does not hold"),  # the 114.1 vs 114.2
+    ((20.0, 30.0, 40.0), (20.0, 60.0, 80.0), "holds"),  # 0.5 of the VC's over the run
+    ((20.0, 50.0, 60.0), (20.0, 60.0, 70.0), "weaker than claimed"),  # 0.86
+    # found on the quadratic plant: 0.52 to each one's own t_m, 1.01 over the same window
+    ((15.0, 49.4, 114.3), (31.5, 95.3, 113.7), "does not hold"),
+    ((math.nan, math.nan, 16.4), (52.3, 527.4, 536.7), "not comparable"),  # the CTC never arrived
 ])
-def test_headline_verdict_follows_the_ratio_of_swing_integrals(ctc, vc, word):
+def test_headline_verdict_is_judged_on_the_common_window(ctc, vc, word):
     recs = {"ctc": _record("ctc", OK, *ctc), "vc": _record("vc", OK, *vc)}
     row = R.headline_rows(lambda tc, v, ref: recs.get(v), ["quintic"])[0]
-    assert row.ratio == pytest.approx(ctc[1] / vc[1])
+    assert row.ratio_run == pytest.approx(ctc[2] / vc[2])
     assert row.verdict.startswith(word)
+    if math.isfinite(ctc[0]):
+        assert row.ratio == pytest.approx(ctc[1] / vc[1])
 
 
 def test_headline_verdict_for_a_failed_ctc_is_not_a_ratio():

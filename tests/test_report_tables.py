@@ -67,8 +67,9 @@ def test_a_run_that_never_reached_t_m_shows_its_whole_run_integrals_marked():
     assert c.ours.flag == TO_END and not c.ours.numeric and "> 12.00" in c.ours_text()
     c = t.cell("I_zeta", "ctc")
     assert c.ours.flag == TO_END and c.ours.value == 12.0 and c.ours_text().startswith("12.00†")
-    assert c.diff == pytest.approx(12.0 - 39.67)
-    assert c.ours_rel_flag == TO_END  # a relative change built on a marked value is marked too
+    # [0, t_end] is not the paper's [0, t_m]: shown, never differenced against the paper
+    assert math.isnan(c.diff) and math.isnan(c.diff_pct)
+    assert c.ours_rel_flag == TO_END and math.isnan(c.ours_rel_pct)  # nor against our own VC
 
 
 def test_failed_skipped_and_missing_data_are_flagged():

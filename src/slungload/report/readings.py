@@ -237,19 +237,26 @@ class HeadlineRow:
 
     @property
     def verdict(self) -> str:
+        """Judged on the common window (the whole run, which both fly for the same length):
+        Table 3's own I_ζ ends at each controller's own t_m, so a controller that finishes
+        sooner integrates over a shorter window; that ratio is shown beside it."""
         if self.ctc.failed:
             return f"does not hold: the CTC failed ({self.ctc.end_reason} at {self.ctc.t_end:.1f} s)"
         if self.vc.failed:
             return f"not decided: the VC failed ({self.vc.end_reason})"
-        r = self.ratio if math.isfinite(self.ratio) else self.ratio_run
-        which = "over [0, t_m]" if math.isfinite(self.ratio) else "over the run (t_m not reached by both)"
+        r = self.ratio_run
         if not math.isfinite(r):
             return "not decided: no swing integral"
+        own = (f"; to each one's own t_m (Table 3's definition) {self.ratio:.2f}" if math.isfinite(self.ratio)
+               else "")
+        if not math.isfinite(self.ctc.t_m) and math.isfinite(self.vc.t_m):
+            return (f"not comparable: the CTC never finished the move (t_m not reached) while the VC did; "
+                    f"its I_ζ over the run is {r:.2f} of the VC's")
         if r <= HOLDS_RATIO:
-            return f"holds: the CTC's I_ζ is {r:.2f} of the VC's {which}"
+            return f"holds: the CTC's I_ζ over the run is {r:.2f} of the VC's{own}"
         if r >= FAILS_RATIO:
-            return f"does not hold: the CTC's I_ζ is {r:.2f} of the VC's {which}"
-        return f"weaker than claimed: the CTC's I_ζ is {r:.2f} of the VC's {which}"
+            return f"does not hold: the CTC's I_ζ over the run is {r:.2f} of the VC's{own}"
+        return f"weaker than claimed: the CTC's I_ζ over the run is {r:.2f} of the VC's{own}"
 
     def as_dict(self) -> dict:
         return {"reference": self.reference, **self.ctc.as_dict("ctc"), **self.vc.as_dict("vc"),
@@ -266,8 +273,10 @@ def headline_rows(record: Callable, references: Sequence[str], test_case: str = 
 def _claim_text() -> str:
     paper = PAPER_I_ZETA["ctc"] / PAPER_I_ZETA["vc"]
     return (f"Table 3 (TC1): I_ζ {PAPER_I_ZETA['ctc']} deg s for the CTC against {PAPER_I_ZETA['vc']} for the VC, "
-            f"a ratio of {paper:.2f}. The claim is taken to hold when our ratio is at most {HOLDS_RATIO}, and not "
-            f"to hold from {FAILS_RATIO} up; both controllers fly the same scenario, reference, plant and seed.")
+            f"a ratio of {paper:.2f}, each integral to its own controller's t_m. Judged here over the same window "
+            f"(the whole run: same scenario, reference, plant, seed and length for both): the claim holds when our "
+            f"ratio is at most {HOLDS_RATIO}, and does not from {FAILS_RATIO} up. A CTC that has not finished the "
+            f"move when the VC has is not compared.")
 
 
 def headline_markdown(rows: Sequence[HeadlineRow]) -> str:

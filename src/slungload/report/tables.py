@@ -33,7 +33,7 @@ NOT_RUN = "not_run"  # skipped or raised
 NO_DATA = "no_data"  # the plant records no such signal
 MARKS = {PLAIN: "", TO_END: "†", FAILED_PART: "‡", NOT_RUN: "", NO_DATA: ""}
 LEGEND = ("† t_m not reached within the run: t_m shown as '> t_end', integrals and averages over "
-          "the whole run [0, t_end].",
+          "the whole run [0, t_end], not compared with the paper's [0, t_m] (no Δ).",
           "‡ the run failed: values over the part that ran (see the run list), not compared with the paper (no Δ).",
           "n/a: not flown on this plant, the run raised, or no rotor data (E_prop on the point-mass plant).")
 UNITS = {"t_m": "s", "I_zeta": "deg s", "zeta_av": "deg", "I_zetadot": "deg", "zetadot_av": "deg/s",
@@ -253,14 +253,15 @@ def compare_table(paper: PaperTable, records: Mapping[str, RunRecord | None], re
         ours = {col.key: our_value(records.get(col.key), row.indicator) for col in paper.columns}
         for col, printed in zip(paper.columns, row.cells):
             o = ours[col.key]
-            # a failed run's numbers cover the part that ran: shown (marked), never compared
-            comparable = o.numeric and o.flag != FAILED_PART
+            # a failed run's numbers cover the part that ran, and a run that never reached t_m
+            # integrates over [0, t_end] instead of [0, t_m]: shown (marked), never compared
+            comparable = o.numeric and o.flag == PLAIN
             diff = o.value - printed.value if comparable else float("nan")
             rel, rel_flag = None, PLAIN
             if col.relative_to is not None:
                 base = ours[col.relative_to]
                 rel_flag = _worse(o.flag, base.flag)
-                rel = relative_pct(o.value, base.value) if rel_flag != FAILED_PART else float("nan")
+                rel = relative_pct(o.value, base.value) if rel_flag == PLAIN else float("nan")
             cells[(row.indicator, col.key)] = CellComparison(
                 paper=printed, ours=o, diff=diff,
                 diff_pct=relative_pct(o.value, printed.value) if comparable else float("nan"),

@@ -12,7 +12,7 @@ import pytest
 from slungload.cli import main
 from slungload.report.paper_values import PAPER_TABLES, TABLE_INDICATORS
 from slungload.report.reproduce import parse_references, plan_runs, reproduce
-from slungload.report.runs import FAILED, OK, SKIPPED
+from slungload.report.runs import FAILED, OK, SERIES_RATE_HZ, SKIPPED
 from slungload.report.tables import FAILED_PART, NOT_RUN
 from slungload.sim import run as sim_run
 
@@ -104,10 +104,23 @@ def test_time_series_are_written_and_read_back(quick):
         if r.status != OK:
             continue
         df = pd.read_parquet(out / "series" / f"{r.name}.parquet")
-        assert len(df) == len(r.result.t)
-        assert np.allclose(df["r_load_x"], r.result.r_load[:, 0])
+        # stored at SERIES_RATE_HZ in float32: every k-th recorded sample, and the last one
+        t = r.result.t
+        k = int(round(1.0 / (SERIES_RATE_HZ * (t[1] - t[0]))))
+        idx = np.unique(np.r_[np.arange(0, len(t), k), len(t) - 1])
+        assert np.array_equal(df.index.to_numpy(), t[idx])
+        np.testing.assert_allclose(df["r_load_x"], r.result.r_load[idx, 0], rtol=2e-7, atol=0)  # float32
         assert {"zeta_deg", "zetadot_deg_s", "E_kin_load_J", "n_x"} <= set(df.columns)
-        assert (out / "series" / f"{r.name}.csv").stat().st_size > 0
+        assert not (out / "series" / f"{r.name}.csv").exists()  # CSV only on request (--csv)
+
+
+def test_all_series_keeps_every_sample_in_float64(tmp_path):
+    report = reproduce(tmp_path, model="pointmass", references="step", workers=1, t_final=1.0, progress=False,
+                       html=False, beyond=False, all_series=True, write_csv=True)
+    r = report.record("tc1", "ctc", "step")
+    df = pd.read_parquet(tmp_path / "series" / f"{r.name}.parquet")
+    assert len(df) == len(r.result.t) and np.array_equal(df["r_load_x"].to_numpy(), r.result.r_load[:, 0])
+    assert (tmp_path / "series" / f"{r.name}.csv").stat().st_size > 0
 
 
 def test_html_is_self_contained_with_every_table_and_figure(quick):

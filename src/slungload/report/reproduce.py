@@ -39,7 +39,7 @@ from typing import Callable, Iterable, Sequence, TextIO
 from slungload.argtypes import positive_int
 from slungload.report.paper_values import PAPER_TABLES, TABLE_4_WAYPOINTS
 from slungload.report.runs import (
-    BEYOND_VARIANTS, ERROR, MODELS, PAPER_VARIANTS, REFERENCE_KINDS, SKIPPED, TEST_CASE_VARIANTS, VARIANT_LABELS,
+    BEYOND_VARIANTS, ERROR, MODELS, SERIES_RATE_HZ, PAPER_VARIANTS, REFERENCE_KINDS, SKIPPED, TEST_CASE_VARIANTS, VARIANT_LABELS,
     RunPlan, RunRecord, fly,
 )
 
@@ -170,15 +170,17 @@ def _pool_works(pool: ProcessPoolExecutor) -> bool:
         return False
 
 
-def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, write_csv: bool = True,
+def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, write_csv: bool = False,
             runner: Callable | None = None, progress: Progress | None = None,
             keep_result: bool | Sequence[bool] = True,
-            write_series: Sequence[bool] | None = None) -> list[RunRecord]:
+            write_series: Sequence[bool] | None = None,
+            series_rate: float | None = SERIES_RATE_HZ) -> list[RunRecord]:
     """Fly every plan (in a process pool when ``workers`` > 1); records in plan order.
 
     ``keep_result``: False (for all, or per plan) drops the Result once its indicators are
     computed, in the worker, so nothing large crosses the pool. ``write_series`` (per plan,
-    default all True): where False, no series file is written.
+    default all True): where False, no series file is written; ``series_rate`` [Hz] (None: every
+    recorded sample) as in :func:`~slungload.report.runs.fly`.
 
     A run that raises, or whose worker process dies, is recorded as an 'error' run.
     ``runner`` must be picklable when ``workers`` > 1.
@@ -199,7 +201,8 @@ def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, 
     n_workers = min(workers, len(flyable))
     if n_workers <= 1:
         for i in flyable:
-            done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i]))
+            done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i],
+                         series_rate=series_rate))
     else:
         # the longest runs first, so that no worker is left with a long one at the end
         order = sorted(flyable, key=lambda i: -(plans[i].t_final or 0.0))
@@ -209,11 +212,12 @@ def execute(plans: Sequence[RunPlan], series_dir: Path | None, *, workers: int, 
             if progress is not None:
                 progress.note("worker processes could not start; flying every run in this process")
             for i in flyable:
-                done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i]))
+                done(i, fly(plans[i], where[i], write_csv=write_csv, runner=runner, keep_result=keep[i],
+                         series_rate=series_rate))
             return [records[i] for i in range(len(plans))]
         try:
             futures = {pool.submit(fly, plans[i], where[i], write_csv=write_csv, runner=runner,
-                                   keep_result=keep[i]): i
+                                   keep_result=keep[i], series_rate=series_rate): i
                        for i in order}
             pending = set(futures)
             while pending:
@@ -542,9 +546,9 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
 def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hifi",
               references: str | Iterable[str] = REFERENCE_KINDS, workers: int | None = None,
               progress: bool = True, *, t_final: float | None = None, overrides: dict | None = None,
-              write_csv: bool = True, html: bool = True, runner: Callable | None = None,
+              write_csv: bool = False, html: bool = True, runner: Callable | None = None,
               stream: TextIO | None = None, ladder: bool = False, beyond: bool = True,
-              readings: bool = False) -> ReproductionReport:
+              readings: bool = False, all_series: bool = False) -> ReproductionReport:
     """Fly the paper's runs and write its tables and figures into ``out_dir``.
 
     Parameters
@@ -559,6 +563,7 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     t_final : float or None  [s]  every run's length (overrides ``quick``)
     overrides : dict or None  dotted scenario overrides applied to every run
     write_csv : bool  write each run's time series as CSV besides Parquet
+    all_series : bool  store every recorded sample in float64 (default: SERIES_RATE_HZ, float32)
     html : bool  write report.html
     runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``);
         picklable when workers > 1
@@ -596,7 +601,8 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
         prog.note(f"of which the paper's and the SDC's: {len(plans)}; " +
                   ", ".join(f"the {k}: {len(v)} TC1 runs" for k, v in extra.items()))
     flown = execute(every, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog,
-                    keep_result=[k != "readings" for k in kind], write_series=[k == "paper" for k in kind])
+                    keep_result=[k != "readings" for k in kind], write_series=[k == "paper" for k in kind],
+                    series_rate=None if all_series else SERIES_RATE_HZ)
     records = flown[:len(plans)]
     by_what, k = {}, len(plans)
     for what, ps in extra.items():
@@ -633,7 +639,10 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
                    help="parallel runs in a process pool (default: CPU count; 1: no pool)")
     p.add_argument("--t-final", type=float, default=None, help="every run's length [s] (overrides --quick)")
     p.add_argument("--no-html", action="store_true", help="do not write report.html")
-    p.add_argument("--no-csv", action="store_true", help="time series as Parquet only")
+    p.add_argument("--csv", action="store_true", help="also write every run's time series as CSV")
+    p.add_argument("--no-csv", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old scripts
+    p.add_argument("--all-series", action="store_true",
+                   help=f"store every recorded sample in float64 (default: {SERIES_RATE_HZ:g} Hz, float32)")
     p.add_argument("--strict", action="store_true", help="exit with status 3 when any run failed")
     p.add_argument("--paper-only", action="store_true",
                    help="fly only the paper's runs (skip the SDC, which is not in the paper)")
@@ -650,7 +659,7 @@ def cmd_reproduce(args) -> int:
     tables and report.html. With ``--strict``, 3 when any run failed."""
     report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
                        workers=args.workers, progress=True, t_final=args.t_final,
-                       write_csv=not args.no_csv, html=not args.no_html, ladder=not args.no_ladder,
+                       write_csv=args.csv and not args.no_csv, all_series=args.all_series, html=not args.no_html, ladder=not args.no_ladder,
                        beyond=not args.paper_only, readings=not args.no_readings)
     print(report.summary_text())
     if report.html is not None:

@@ -33,6 +33,7 @@ from slungload.sim.result import EndReason
 
 REFERENCE_KINDS = ("step", "quintic", "px4")
 MODELS = ("hifi", "pointmass")
+SERIES_RATE_HZ = 50.0  # default rate of the stored series [Hz]; None keeps every recorded sample
 
 # variant key -> (controller, K_z scale)
 VARIANTS = {
@@ -252,8 +253,9 @@ def _error_record(plan: RunPlan, exc: BaseException, t_final: float, wall0: floa
                      wall_time=time.perf_counter() - wall0)
 
 
-def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool = True,
-        runner: Callable | None = None, keep_result: bool = True) -> RunRecord:
+def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool = False,
+        runner: Callable | None = None, keep_result: bool = True,
+        series_rate: float | None = SERIES_RATE_HZ) -> RunRecord:
     """Fly ``plan`` and reduce it to a :class:`RunRecord`; never raises for a bad run.
 
     Parameters
@@ -261,6 +263,7 @@ def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool 
     plan : RunPlan
     series_dir : path or None  where to write ``<name>.parquet`` (and ``.csv``); None: nowhere
     write_csv : bool  also write the time series as CSV
+    series_rate : float or None  [Hz]  rate of the stored series (float32); None: every sample
     runner : callable ``runner(scenario) -> Result`` or None  (None: ``slungload.sim.run``)
     keep_result : bool  keep the Result in the record (False: indicators only, for tables of
         many runs; nothing large crosses the process pool)
@@ -293,19 +296,39 @@ def fly(plan: RunPlan, series_dir: str | Path | None = None, *, write_csv: bool 
         record.message = (record.message + "; " if record.message else "") + \
             f"indicators failed: {type(exc).__name__}: {exc}"
     if series_dir is not None and t.size:
-        record.files = _write_series(result, Path(series_dir) / plan.name, write_csv)
+        record.files = _write_series(result, Path(series_dir) / plan.name, write_csv, series_rate)
     if not keep_result:
         record.result = None
     record.wall_time = time.perf_counter() - wall0
     return record
 
 
-def _write_series(result, stem: Path, write_csv: bool) -> tuple[str, ...]:
+def thin_series(df, rate_hz: float | None):
+    """Every k-th row (k from the recorded rate) and float32 values: what a plot or a check by
+    eye needs, at about 1/8 of the size. ``rate_hz`` None: the frame unchanged."""
+    import numpy as np
+
+    if rate_hz is None or len(df) < 2:
+        return df
+    dt = float(np.median(np.diff(df.index.to_numpy(dtype=float))))
+    k = max(1, int(round(1.0 / (rate_hz * dt)))) if dt > 0 else 1
+    keep = np.zeros(len(df), dtype=bool)
+    keep[::k] = True
+    keep[-1] = True  # the last sample says how the run ended
+    out = df[keep]
+    f32 = np.finfo(np.float32).max
+    # a blown-up run's huge values stay float64 rather than turn into inf
+    small = [c for c in out.columns if out[c].dtype == "float64"
+             and not (np.abs(out[c].to_numpy()[np.isfinite(out[c].to_numpy())]) >= f32).any()]
+    return out.astype({c: "float32" for c in small})
+
+
+def _write_series(result, stem: Path, write_csv: bool, rate_hz: float | None = SERIES_RATE_HZ) -> tuple[str, ...]:
     stem.parent.mkdir(parents=True, exist_ok=True)
-    df = series_frame(result)
+    df = thin_series(series_frame(result), rate_hz)
     files = []
     path = stem.parent / f"{stem.name}.parquet"  # not with_suffix: run names contain dots (0.8kz)
-    df.to_parquet(path)
+    df.to_parquet(path, compression="zstd")
     files.append(str(path))
     if write_csv:
         path = stem.parent / f"{stem.name}.csv"

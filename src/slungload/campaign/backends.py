@@ -40,12 +40,52 @@ class WorkerStartError(RuntimeError):
     """Worker processes die before running anything: a set-up problem, not a bad run."""
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker as soon as the campaign's parent process is gone.
+
+    A forkserver worker's parent is the forkserver, not the campaign, and it blocks on a queue
+    whose other end it holds itself: without this, a SIGKILLed campaign leaves its workers
+    (and, through them, the forkserver and the resource tracker) running for ever. A daemon
+    thread waits on a pidfd of the parent (Linux >= 5.3), else polls it once a second.
+    """
+    import threading
+
+    def watch():
+        try:
+            fd = os.pidfd_open(parent_pid)
+        except (AttributeError, OSError):
+            fd = None
+        if fd is not None:
+            import select
+
+            select.select([fd], [], [])  # readable once the parent has exited
+        else:
+            import time
+
+            while True:
+                try:
+                    os.kill(parent_pid, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    pass
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def _pool(ctx, workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_die_with_parent,
+                               initargs=(os.getpid(),))
+
+
 def _probe(runner: Callable) -> int:
     return os.getpid()  # reaching here proves the worker started and could unpickle the runner
 
 
 def _workers_can_start(ctx, runner: Callable) -> bool:
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool = _pool(ctx, 1)
     try:
         pool.submit(_probe, runner).result(timeout=120)
         return True
@@ -71,7 +111,7 @@ def _pool_pass(pending: deque, ctx, workers: int, submit_args: tuple, on_row) ->
 
     Returns the runs lost to a breakage (in flight when a worker died) and the rows delivered.
     """
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = _pool(ctx, workers)
     lost: list[RunSpec] = []
     delivered = 0
     broken = False

@@ -7,7 +7,9 @@ The lead's ``cli.py`` wires it in with :func:`add_campaign_parser` and dispatche
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 
 from slungload.argtypes import positive_int
 from slungload.scenario.spec import ScenarioError
@@ -29,6 +31,8 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--retry-failed", action="store_true", help="fly again the stored runs that failed")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--dry-run", action="store_true", help="print the run plan and exit")
+    p.add_argument("--force", action="store_true",
+                   help="write into a non-empty --out folder that is not a campaign folder (refused otherwise)")
     return p
 
 
@@ -41,17 +45,30 @@ def add_campaign_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into the same clean stop as Ctrl-C (finished rows written, workers ended)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def run_campaign_command(args: argparse.Namespace) -> int:
     """Execute a parsed ``campaign`` command.
 
-    Returns the exit status: 0 done (failed runs are data), 2 refused, 3 workers cannot start,
-    130 interrupted.
+    Returns the exit status: 0 done (failed runs are data), 2 refused (before any run), 3 workers
+    cannot start or the Dask scheduler cannot be reached, 4 an output could not be written (disk
+    full, ...; what was stored is intact), 130 interrupted (SIGINT), 143 terminated (SIGTERM).
+    After 130/143 (or a SIGKILL) the same command resumes.
     """
     from slungload.campaign.backends import WorkerStartError
     from slungload.campaign.engine import default_out_dir, run_campaign
     from slungload.campaign.plan import expand
     from slungload.campaign.spec import load_campaign
 
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         spec = load_campaign(args.file)
         if args.dry_run:
@@ -65,17 +82,25 @@ def run_campaign_command(args: argparse.Namespace) -> int:
             return 0
         outcome = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                                dask_local=args.dask_local, max_runs=args.max_runs,
-                               retry_failed=args.retry_failed, plots=not args.no_plots)
+                               retry_failed=args.retry_failed, plots=not args.no_plots,
+                               force=getattr(args, "force", False))
     except ScenarioError as exc:  # CampaignError included
         print(f"slungload campaign: refused: {exc}", file=sys.stderr)
         return 2
     except WorkerStartError as exc:
         print(f"slungload campaign: {exc}", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        print("\nslungload campaign: interrupted; finished runs are stored, rerun the same command to resume",
+    except OSError as exc:
+        print(f"slungload campaign: error: {exc}", file=sys.stderr)
+        return 4
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"\nslungload campaign: {what}; finished runs are stored, rerun the same command to resume",
               file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     print(f"campaign {spec.name}: {len(outcome.table)}/{outcome.n_runs} runs stored "
           f"({outcome.n_executed} flown now, {outcome.n_skipped} skipped, {outcome.n_failed} failed); "
           f"summary: {outcome.out_dir / 'summary.md'}")

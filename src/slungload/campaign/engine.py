@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import pickle
+import re
 import shutil
 import sys
 import time
@@ -16,12 +17,27 @@ from typing import Callable, TextIO
 
 import pandas as pd
 
-from slungload.campaign.backends import run_dask, run_local
+from slungload.campaign.backends import WorkerStartError, run_dask, run_local
 from slungload.campaign.execute import default_runner
 from slungload.campaign.plan import RunSpec, expand
 from slungload.campaign.spec import CampaignError, CampaignSpec, load_campaign
 from slungload.campaign.store import ResultStore
 from slungload.campaign.summary import write_summary
+from slungload.fsio import atomic_path
+
+
+SCHEDULER_TIMEOUT_S = 10.0  # a Dask scheduler that does not answer within this is unreachable
+_SCHEDULER_RE = re.compile(r"^((tcp|tls|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)(:\d{1,5})?/?$")
+
+
+def check_scheduler(address) -> str:
+    """Refuse a malformed ``--scheduler`` address before any work (the form: tcp://HOST:PORT)."""
+    if not isinstance(address, str) or not _SCHEDULER_RE.match(address):
+        raise CampaignError("--scheduler", address, "expected an address like tcp://10.0.0.5:8786")
+    port = address.rstrip("/").rsplit(":", 1)[-1]
+    if port.isdigit() and not 0 < int(port) < 65536:
+        raise CampaignError("--scheduler", address, "the port must lie in 1..65535")
+    return address
 
 
 @dataclass(frozen=True)
@@ -93,7 +109,7 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
                  scheduler: str | None = None, dask_local: int | None = None, client=None,
                  max_runs: int | None = None, retry_failed: bool = False, max_retries: int = 2,
                  progress: bool | TextIO = True, on_row: Callable[[dict], None] | None = None,
-                 mp_context: str | None = None, plots: bool = True) -> CampaignOutcome:
+                 mp_context: str | None = None, plots: bool = True, force: bool = False) -> CampaignOutcome:
     """Run every run of ``spec`` not yet stored in ``out_dir``, then write the summary.
 
     Parameters
@@ -112,6 +128,10 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
     on_row : called in the parent with each finished row, after it is stored
     mp_context : multiprocessing start method of the local pool (default forkserver / spawn)
     plots : write the PNG figures
+    force : write into a non-empty folder that is not a campaign folder (never needed to resume)
+
+    Nothing is written outside ``out_dir``; no stored row is deleted; a folder holding rows of
+    another spec is refused before any run (docs/campaigns.md, "What is kept, what is refused").
     """
     if not isinstance(spec, CampaignSpec):
         src = Path(spec)
@@ -124,6 +144,8 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
         raise CampaignError("--dask-local", dask_local, "must be a whole number >= 1")
     if sum(x is not None for x in (scheduler, dask_local, client)) > 1:
         raise CampaignError("--scheduler", scheduler, "give one of --scheduler, --dask-local (or a client)")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     if max_runs is not None and (int(max_runs) != max_runs or max_runs < 0):
         raise CampaignError("max_runs", max_runs, "must be a whole number >= 0")
     out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
@@ -131,9 +153,10 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
     keep = spec.indicators
     spec_hash = spec.spec_hash
 
-    with ResultStore(out, spec) as store:
+    with ResultStore(out, spec, force=force) as store:
         if src is not None:
-            shutil.copyfile(src, out / "campaign.toml")  # provenance beside the results
+            with atomic_path(out / "campaign.toml") as tmp:
+                shutil.copyfile(src, tmp)  # provenance beside the results
         stored = store.load()
         finished = set(stored["run_id"]) if len(stored) else set()
         if retry_failed and len(stored):
@@ -184,7 +207,12 @@ def _execute(todo, spec, runner, keep, spec_hash, record, *, workers, scheduler,
             raise CampaignError("--scheduler" if scheduler else "--dask-local", scheduler or dask_local,
                                 "needs dask.distributed: pip install 'slungload[dask]'") from None
         if scheduler is not None:
-            with Client(scheduler) as c:
+            try:
+                c = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise WorkerStartError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within "
+                                       f"{SCHEDULER_TIMEOUT_S:g} s ({type(exc).__name__}: {exc})") from None
+            with c:
                 run_dask(todo, spec.base, runner, keep, spec_hash, client=c, on_row=record,
                          max_retries=max_retries)
         else:

@@ -301,8 +301,11 @@ def parse_campaign(data: dict, *, base_dir: str | Path | None = None, source: st
             raise CampaignError(k, data[k], f"unknown key (known: {', '.join(TOP_KEYS)})")
 
     name = data.get("name", Path(source).stem if source != "<dict>" else "campaign")
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.+-]+", name):
-        raise CampaignError("name", name, "expected a word of letters, digits, '-', '_', '.', '+'")
+    # the name is a folder name (out/campaigns/<name>): it starts with a letter or digit, so
+    # neither '.', '..' nor a hidden name can leave or hide in out/campaigns
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,127}", name):
+        raise CampaignError("name", name, "expected a word of letters, digits, '-', '_', '.', '+' (at most 128), "
+                                          "starting with a letter or digit")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise CampaignError("description", description, "expected a string")

@@ -14,6 +14,7 @@ import pandas as pd
 
 from slungload.campaign.execute import FIXED_COLUMNS, TAIL_COLUMNS
 from slungload.campaign.spec import CampaignSpec, _plain
+from slungload.fsio import atomic_path, atomic_write_text
 
 PERCENTILES = (5, 25, 50, 75, 95)
 
@@ -109,7 +110,8 @@ def plot_distributions(table: pd.DataFrame, spec: CampaignSpec, folder: Path) ->
         ax.set_title(f"{spec.name}: {ind}", fontsize=10)
         ax.grid(alpha=0.3)
         path = folder / f"dist-{_slug(ind)}.png"
-        fig.savefig(path, dpi=110)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
         paths.append(path)
     return paths
 
@@ -143,7 +145,8 @@ def plot_versus_parameters(table: pd.DataFrame, spec: CampaignSpec, folder: Path
         axes[0].legend(fontsize=8)
         fig.suptitle(f"{spec.name}: {ind} against the varied values", fontsize=10)
         path = folder / f"vs-{_slug(ind)}.png"
-        fig.savefig(path, dpi=110)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
         paths.append(path)
     return paths
 
@@ -158,9 +161,11 @@ def write_summary(table: pd.DataFrame, spec: CampaignSpec, out: Path, *, n_runs:
     """Write summary.csv, paired.csv, plots/*.png and summary.md into ``out``."""
     out = Path(out)
     stats = summarize(table, spec)
-    stats.to_csv(out / "summary.csv", index=False)
+    with atomic_path(out / "summary.csv") as tmp:
+        stats.to_csv(tmp, index=False)
     paired = paired_differences(table, spec)
-    paired.to_csv(out / "paired.csv", index=False)
+    with atomic_path(out / "paired.csv") as tmp:
+        paired.to_csv(tmp, index=False)
     figures: list[Path] = []
     if plots and len(table):
         folder = out / "plots"
@@ -204,7 +209,7 @@ def write_summary(table: pd.DataFrame, spec: CampaignSpec, out: Path, *, n_runs:
     if figures:
         lines += ["", "## Figures", ""] + [f"- [{p.name}](plots/{p.name})" for p in figures]
     lines += ["", "Tables: `results.parquet` (one row per run), `summary.csv`, `paired.csv`.", ""]
-    (out / "summary.md").write_text("\n".join(lines))
+    atomic_write_text(out / "summary.md", "\n".join(lines))
 
 
 def _args(v) -> str:

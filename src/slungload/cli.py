@@ -9,6 +9,13 @@
     slungload scenarios
 
 SCENARIO is a shipped name (``tc1``, ``tc2``) or a path to a TOML file.
+
+Exit status: 0 done; 1 an internal error (a bug: please report the traceback); 2 refused (a
+bad scenario, option or output place, named with its value and the reason, before any work);
+3 ``run``: the flight ended in failure (diverged, solver_failed, crashed, cannot_hover; the
+indicators and --out are still written), ``campaign``: workers cannot start; 4 an output could
+not be written (disk full, ...); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+``--json`` output is strict JSON: a number that is not finite is written as ``null``.
 """
 from __future__ import annotations
 
@@ -23,6 +30,28 @@ from slungload.scenario.spec import ScenarioError
 
 def _fmt_vec(v, digits=4):
     return "[" + ", ".join(f"{x:.{digits}f}" for x in np.asarray(v, float)) + "]"
+
+
+def strict_json(obj):
+    """``obj`` with every non-finite float (NaN, inf) replaced by None, so json.dumps(allow_nan=False) works."""
+    if isinstance(obj, dict):
+        return {str(k): strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        obj = obj.item()
+    if isinstance(obj, complex):
+        return [strict_json(obj.real), strict_json(obj.imag)]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def dumps(obj) -> str:
+    """Strict JSON (RFC 8259): no NaN or Infinity tokens."""
+    return json.dumps(strict_json(obj), indent=2, default=_json_default, allow_nan=False)
 
 
 def _json_default(o):
@@ -42,8 +71,11 @@ def cmd_geometry(args) -> int:
 
     sc = load_scenario(args.scenario)
     tr = trim_for(sc)
+    bad = [k for k, v in tr.as_dict().items() if json.dumps(strict_json(v)) != json.dumps(v, default=_json_default)]
+    if bad:  # validation should make this impossible; never print nan/inf trims with exit 0
+        raise ScenarioError("scenario", sc.name, f"Lemma 1 has no finite trim ({', '.join(bad)} not finite)")
     if args.json:
-        print(json.dumps({"scenario": sc.name, **tr.as_dict()}, indent=2, default=_json_default))
+        print(dumps({"scenario": sc.name, **tr.as_dict()}))
         return 0
     print(f"Lemma 1 for scenario {sc.name!r}: a = {_fmt_vec(sc.formation.a, 2)} m, L = {sc.cable.length} m, "
           f"K = {sc.cable.stiffness:g} N/m, m = {sc.vehicle.mass} kg, m_l = {sc.payload.mass} kg")
@@ -67,7 +99,7 @@ def cmd_analyze(args) -> int:
     sc = load_scenario(args.scenario)
     res = analyze(sc)
     if args.json:
-        print(json.dumps(res, indent=2, default=_json_default))
+        print(dumps(res))
         return 0
     print(f"Time-scale analysis of scenario {sc.name!r} (gains K_δ={res['gains']['k_delta']}, "
           f"K_ε={res['gains']['k_eps']}, K_ρ={res['gains']['k_rho']}, K_σ={res['gains']['k_sigma']})")
@@ -89,7 +121,10 @@ def cmd_analyze(args) -> int:
 
 # --------------------------------------------------------------------------- run
 def cmd_run(args) -> int:
+    from pathlib import Path
+
     from slungload import load_scenario
+    from slungload.fsio import OutputError, atomic_path, check_output_dir, inside
     from slungload.sim import run
 
     over = {}
@@ -97,13 +132,21 @@ def cmd_run(args) -> int:
         over["controller"] = args.controller
     if args.model:
         over["model"] = args.model
-    if args.t_final:
+    if args.t_final is not None:  # 0 is refused by the validation, not ignored
         over["sim.t_final"] = args.t_final
     if args.seed is not None:
         over["sim.seed"] = args.seed
     if args.reference:
         over["reference.kind"] = args.reference
     sc = load_scenario(args.scenario, **over)
+    path = None
+    if args.out:  # checked before the flight: a refused output never costs a flight
+        out = check_output_dir(args.out)
+        path = out / f"{sc.name}-{sc.model}-{sc.controller}.csv"
+        if not inside(path, out) or path.parent.resolve() != out.resolve():
+            raise OutputError("name", sc.name, f"would write outside --out {args.out}")
+        if path.is_dir():
+            raise OutputError("--out", args.out, f"{path.name} there is a folder")
     print(f"flying {sc.name} ({sc.model} plant, {sc.controller.upper()}, reference {sc.reference.kind}, "
           f"{sc.sim.t_final:g} s) ...", file=sys.stderr)
     res = run(sc)
@@ -115,21 +158,19 @@ def cmd_run(args) -> int:
         ind = compute_indicators(res)
     except ImportError:
         ind = {}
+    except Exception as exc:  # a run too short to measure (ended at t = 0): its end reason still counts
+        print(f"indicators not computed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        ind = {}
     if args.json:
-        print(json.dumps({"scenario": sc.name, "controller": sc.controller, "model": sc.model,
-                          "end_reason": res.end_reason.value, "message": res.message,
-                          "indicators": ind}, indent=2, default=_json_default))
+        print(dumps({"scenario": sc.name, "controller": sc.controller, "model": sc.model,
+                     "end_reason": res.end_reason.value, "message": res.message, "indicators": ind}))
     else:
         for k, v in ind.items():
             print(f"  {k:>14s} = {v:.6g}" if isinstance(v, (int, float)) else f"  {k:>14s} = {v}")
-    if args.out:
-        from pathlib import Path
-
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        path = out / f"{sc.name}-{sc.model}-{sc.controller}.csv"
-        res.to_dataframe().to_csv(path)
-        print(f"time series written to {path}", file=sys.stderr)
+    if path is not None:
+        with atomic_path(path) as tmp:
+            res.to_dataframe().to_csv(tmp)
+        print(f"time series written to {Path(path)}", file=sys.stderr)
     return 0 if not res.end_reason.failed else 3
 
 
@@ -194,6 +235,12 @@ def main(argv=None) -> int:
     except ScenarioError as exc:
         print(f"slungload: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, a file vanished: a message, not a traceback
+        print(f"slungload: error: {exc}", file=sys.stderr)
+        return 4
+    except KeyboardInterrupt:
+        print("slungload: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

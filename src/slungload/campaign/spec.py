@@ -12,16 +12,16 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from slungload.scenario.loader import load_scenario
+from slungload.scenario.loader import _read_text, load_scenario, parse_toml
 from slungload.scenario.spec import Scenario, ScenarioError
 
+MAX_RUNS = 1_000_000  # runs of one campaign: the plan is a list in memory, the table one row per run
 FORMAT_VERSION = 1  # bump when the meaning of a stored row changes: old results then stop matching
 
 GRID_KINDS = ("values", "linspace", "scale_values", "scale_linspace")
@@ -63,7 +63,7 @@ def _pair(field: str, raw, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _count(field: str, raw) -> int:
-    if not _is_number(raw) or raw != int(raw) or raw < 1:
+    if not _is_number(raw) or not math.isfinite(raw) or raw != int(raw) or raw < 1:
         raise CampaignError(field, raw, "must be a whole number >= 1")
     return int(raw)
 
@@ -196,7 +196,7 @@ def _variation(path: str, entry: Any, base_dict: dict) -> Variation:
         lo, hi = _pair(fkey, raw[:2], bshape)
         args = (lo, hi, _count(f"{fkey}[2]", raw[2]))
     elif kind == "integers":
-        if not isinstance(raw, list) or len(raw) != 2 or not all(_is_number(x) and x == int(x) for x in raw):
+        if not isinstance(raw, list) or len(raw) != 2 or not all(_is_number(x) and math.isfinite(x) and x == int(x) for x in raw):
             raise CampaignError(fkey, raw, "expected [lo, hi], whole numbers (both included)")
         if raw[0] > raw[1]:
             raise CampaignError(fkey, raw, "lo must not exceed hi")
@@ -363,6 +363,20 @@ def parse_campaign(data: dict, *, base_dir: str | Path | None = None, source: st
         clash = [p.path for p in variations if p.field == v.field and p is not v and (not p.index or not v.index)]
         if clash:
             raise CampaignError(f"vary.{v.path}", vary[v.path], f"overlaps vary.{clash[0]}")
+    n_points = math.prod(len(v.args[0]) if v.kind in ("values", "scale_values") else v.args[2]
+                         for v in variations if v.is_grid)
+    n_samples = _count("samples", data["samples"]) if "samples" in data else 1
+    if n_points * n_samples * len(controllers) > MAX_RUNS:  # before anything is expanded or allocated
+        raise CampaignError("samples" if "samples" in data else "vary", data.get("samples", n_points),
+                            f"{n_points} grid points x {n_samples} samples x {len(controllers)} controllers = "
+                            f"{n_points * n_samples * len(controllers):.4g} runs exceeds the limit {MAX_RUNS:.0e}")
+    for v in variations:  # a value of a choice is known now too: refuse a bad one before any run
+        if v.kind == "choice":
+            for j, val in enumerate(v.args[0]):
+                try:
+                    scenario_with(base, {v.path: _plain(val)})
+                except ScenarioError as exc:
+                    raise CampaignError(f"vary.{v.path}.choice[{j}]", val, exc.reason) from None
     for v in variations:  # a bad grid value is known now; refuse it before any run starts
         if v.is_grid:
             for j, val in enumerate(v.grid_values()):
@@ -398,7 +412,7 @@ def parse_campaign(data: dict, *, base_dir: str | Path | None = None, source: st
         samples = 1
 
     seed = data.get("seed", 0)
-    if not _is_number(seed) or seed != int(seed) or seed < 0:
+    if not _is_number(seed) or not math.isfinite(seed) or seed != int(seed) or seed < 0:
         raise CampaignError("seed", seed, "must be a whole number >= 0")
 
     indicators = data.get("indicators")
@@ -426,9 +440,11 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     if not p.is_file():
         raise CampaignError("campaign", str(path), "no such file")
     try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError("campaign", str(path), f"not valid TOML: {exc}") from None
+        data = parse_toml(_read_text(p, "campaign"), "campaign", str(path))
+    except CampaignError:
+        raise
+    except ScenarioError as exc:
+        raise CampaignError(exc.field, exc.value, exc.reason) from None
     return parse_campaign(data, base_dir=p.parent, source=str(p))
 
 

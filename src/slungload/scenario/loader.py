@@ -53,8 +53,8 @@ def _read_toml(name_or_path: str | Path) -> tuple[dict, str]:
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ScenarioError("scenario", str(name_or_path), "no such file")
-        text = p.read_text()
         src = str(p)
+        text = _read_text(p, "scenario")
     else:
         res = resources.files("slungload.scenario") / "data" / f"{name_or_path}.toml"
         if not res.is_file():
@@ -62,10 +62,30 @@ def _read_toml(name_or_path: str | Path) -> tuple[dict, str]:
                                 f"not a file and not a shipped scenario (shipped: {', '.join(shipped_scenarios())})")
         text = res.read_text()
         src = f"<shipped {name_or_path}>"
+    return parse_toml(text, "scenario", src), src
+
+
+def _read_text(p: Path, field: str) -> str:
+    """A file's text as UTF-8 (TOML's encoding), or ScenarioError naming the file and the reason."""
     try:
-        return tomllib.loads(text), src
+        return p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(field, str(p), f"not UTF-8 text (byte {exc.start}: {exc.reason}); TOML files are UTF-8") \
+            from None
+    except OSError as exc:
+        raise ScenarioError(field, str(p), f"cannot read it ({exc.strerror or exc})") from None
+
+
+def parse_toml(text: str, field: str, src: str) -> dict:
+    """``tomllib.loads`` with every failure a ScenarioError (bad syntax, deep nesting, huge integers)."""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("scenario", src, f"not valid TOML: {exc}") from None
+        raise ScenarioError(field, src, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(field, src, "not usable TOML: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer beyond Python's int-string conversion limit
+        raise ScenarioError(field, src, f"not usable TOML: {exc}") from None
 
 
 def _build_section(name: str, cls: type, data: Any):
@@ -151,10 +171,14 @@ def _apply(data: dict, changes: dict[str, Any]) -> dict:
     for path, value in changes.items():
         parts = path.split(".")
         node = data
-        for p in parts[:-1]:
+        if not isinstance(path, str) or not all(parts):
+            raise ScenarioError(str(path), value, "expected a dotted field like 'payload.mass'")
+        for i, p in enumerate(parts[:-1]):
             if p not in SECTIONS and node is data:
                 raise ScenarioError(path, value, "unknown section")
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(path, value, f"{'.'.join(parts[:i + 1])} is a value, not a table")
         node[parts[-1]] = _plain(value)
     return data
 

@@ -12,6 +12,7 @@ Derived quantities (M, Sigma, inertia inverse, body-frame positions) are compute
 """
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -20,6 +21,10 @@ from typing import Any
 import numpy as np
 
 G0 = 9.80665  # standard gravity [m/s^2]
+SEED_MAX = 2**53  # sim.seed: the largest whole number float holds exactly
+MAX_STEPS = 1e9  # plant steps of one run (t_final / dt)
+MAX_RECORDED_SAMPLES = 5e6  # recorded samples of one run (~0.8 kB each in the hi-fi log: ~4 GB)
+CABLE_LENGTH_MAX = 1000.0  # [m]: beyond this the massless cable (Table 1's model) is not a cable
 
 
 class ScenarioError(ValueError):
@@ -59,7 +64,10 @@ def _num(obj, name: str, *, positive=False, nonneg=False, lo=None, hi=None, inte
     raw = getattr(obj, name)
     if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)):
         raise ScenarioError(name, raw, "expected a number")
-    val = float(raw)
+    try:
+        val = float(raw)
+    except OverflowError:  # an integer beyond the float range (a 400-digit TOML integer)
+        raise ScenarioError(name, f"{str(raw)[:20]}... ({len(str(raw))} digits)", "too large for a float") from None
     if not math.isfinite(val):
         raise ScenarioError(name, raw, "must be finite")
     if integer:
@@ -618,6 +626,9 @@ class SimSettings:
         _num(self, "dt", positive=True, hi=0.1)
         _num(self, "controller_dt", positive=True, hi=1.0)
         _num(self, "t_final", positive=True)
+        if isinstance(self.seed, (int, float, np.integer, np.floating)) and not isinstance(self.seed, bool) \
+                and abs(self.seed) > SEED_MAX:  # refused, not rounded: float holds whole numbers exactly only to 2**53
+            raise ScenarioError("sim.seed", self.seed, f"must be at most 2**53 = {SEED_MAX}")
         _num(self, "seed", integer=True, nonneg=True)
         _num(self, "record_every", integer=True, positive=True)
         _choice(self, "alpha_solver", {"lm", "newton"})
@@ -628,6 +639,15 @@ class SimSettings:
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ScenarioError("sim.controller_dt", self.controller_dt,
                                 f"must be a whole multiple of sim.dt = {self.dt}")
+        steps = self.t_final / self.dt  # bounds before any allocation: the log is preallocated
+        if steps > MAX_STEPS:
+            raise ScenarioError("sim.t_final", self.t_final, f"t_final / dt = {steps:.3g} plant steps exceeds the "
+                                f"limit {MAX_STEPS:.0e}; shorten t_final")
+        if steps / self.record_every > MAX_RECORDED_SAMPLES:
+            raise ScenarioError("sim.t_final", self.t_final,
+                                f"t_final / (dt record_every) = {steps / self.record_every:.3g} recorded samples "
+                                f"exceeds the memory limit {MAX_RECORDED_SAMPLES:.0e} (~{MAX_RECORDED_SAMPLES * 1e-9:g} kB "
+                                "each, hi-fi); raise sim.record_every or shorten t_final")
 
 
 # --------------------------------------------------------------------------- scenario
@@ -661,6 +681,8 @@ class Scenario:
     def __post_init__(self):
         _choice(self, "model", {"pointmass", "hifi"})
         _choice(self, "controller", {"ctc", "vc", "sdc"})
+        _check_name(self.name)
+        check_plausible(self)
         a = np.hypot(self.formation.a[0], self.formation.a[1])
         if a >= 2 * self.cable.length:
             raise ScenarioError("formation.a", self.formation.a.tolist(),
@@ -696,3 +718,66 @@ class Scenario:
         from slungload.scenario.loader import apply_overrides
 
         return apply_overrides(self, changes)
+
+
+# --------------------------------------------------------------------------- plausibility
+_NAME_BAD = set('/\\\0') | {chr(c) for c in range(32)}
+
+
+def _check_name(name: str) -> None:
+    """A scenario name becomes part of file names (``run --out``): one plain path component."""
+    if not name or name.startswith(".") or any(ch in _NAME_BAD for ch in name) or len(name) > 128:
+        raise ScenarioError("name", name, "expected a plain name (no '/', '\\', control characters or leading "
+                                          "'.', at most 128 characters): it names output files")
+
+
+def _rk4_gain(z: complex) -> float:
+    """|R(z)| of the classical RK4 step, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24."""
+    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def check_plausible(sc: "Scenario") -> None:
+    """Physical plausibility of a whole scenario, with the limit named in the message.
+
+    * the team can lift itself and the load: (2 m + m_l) g below the total full-throttle thrust
+      of the quadratic control model, sum_j kT_j omega_max^2 per vehicle (Sec. 3.1);
+    * the cable can hold the load: its static stretch m_l g / (2 K) stays below its length;
+    * the cable is a cable: L <= CABLE_LENGTH_MAX;
+    * the plant's RK4 step is stable on the stiffest cable mode (the load against the two
+      vehicles, omega^2 = K (2/m_l + 1/m), damping C (2/m_l + 1/m)): |R(lambda dt)| <= 1.
+    """
+    m, ml, nv = sc.vehicle.mass, sc.payload.mass, sc.initial.r_vehicles.shape[0]
+    K, C, L = sc.cable.stiffness, sc.cable.damping, sc.cable.length
+    if L > CABLE_LENGTH_MAX:
+        raise ScenarioError("cable.length", L, f"must be at most {CABLE_LENGTH_MAX:g} m (a massless cable)")
+    n_up = float(np.sum(sc.rotor_layout.upper))
+    thrust_max = (n_up * sc.rotor.kT_up + (8 - n_up) * sc.rotor.kT_down) * sc.motor.omega_max ** 2  # per vehicle [N]
+    weight = (nv * m + ml) * G0
+    if not weight < nv * thrust_max:
+        if not nv * m * G0 < nv * thrust_max:
+            raise ScenarioError("vehicle.mass", m, f"a vehicle cannot lift itself: m g = {m * G0:.4g} N exceeds its "
+                                                   f"full-throttle thrust {thrust_max:.4g} N (kT omega_max^2 summed "
+                                                   "over the rotors, Sec. 3.1)")
+        raise ScenarioError("payload.mass", ml,
+                            f"the team cannot lift it: weight (2 m + m_l) g = {weight:.4g} N exceeds the full-throttle "
+                            f"thrust {nv * thrust_max:.4g} N (kT omega_max^2 summed over the rotors, Sec. 3.1); the "
+                            f"heaviest payload is {nv * thrust_max / G0 - nv * m:.4g} kg")
+    stretch = ml * G0 / (2.0 * K)
+    if not stretch < L:
+        raise ScenarioError("cable.stiffness", K, f"the cable cannot hold the load: static stretch m_l g / (2 K) = "
+                                                  f"{stretch:.4g} m exceeds its length L = {L:g} m")
+    inv_mu = 2.0 / ml + 1.0 / m
+    w2, c = K * inv_mu, C * inv_mu  # x'' + c x' + w2 x = 0
+    dt = sc.sim.dt
+    if math.isfinite(w2) and math.isfinite(c) and (w2 + c * c) * dt * dt < 9.0:
+        # RK4's stability region lies inside |z| < 2.9, so beyond 3 no evaluation is needed
+        root = cmath.sqrt(c * c - 4.0 * w2)
+        gain = max(_rk4_gain((-c + root) / 2.0 * dt), _rk4_gain((-c - root) / 2.0 * dt))
+    else:
+        gain = math.inf
+    if not gain <= 1.0 + 1e-12:
+        raise ScenarioError("cable.stiffness", K,
+                            f"the cable's axial mode (omega = sqrt(K (2/m_l + 1/m)) = {math.sqrt(w2):.4g} rad/s, "
+                            f"with payload.mass m_l = {ml:g} kg, vehicle.mass m = {m:g} kg, C = {C:g} N s/m) is "
+                            f"unstable under the RK4 step sim.dt = {dt:g} s (|R| = {gain:.3g} > 1); lower sim.dt "
+                            "or K, or raise the masses")

@@ -54,7 +54,7 @@ from slungload.model.sensors import VehicleSensors
 from slungload.scenario.spec import LinkParams, Scenario, ScenarioError
 from slungload.sim import fast_blocks as fb
 from slungload.sim import fast_loops as fl
-from slungload.sim.result import EndReason, Result
+from slungload.sim.result import EndReason, Result, bad_thrust_message, empty_signals, ground_end
 
 CTC_MAXIT = 50  # CooperativeTransportController's default maxit
 HIFI_CHUNK_S = 1.0  # [s] of flight per kernel call with a progress callback (noise drawn per chunk)
@@ -277,8 +277,7 @@ def _build_result(sc, rec, hifi_plant: bool, reason: EndReason, message: str, wa
     """The Result ResultBuilder would build from the same rows (same keys, dtypes, extras)."""
     n = int(rec[0][0])
     if n == 0:  # nothing recorded: what ResultBuilder.build gives for no rows
-        data = {k: np.zeros((0,)) for k in _REQUIRED}
-        data["waypoint_index"] = data["waypoint_index"].astype(int)
+        data = empty_signals(sc)
         return Result(scenario=sc, end_reason=reason, message=message, extras={},
                       wall_time=time.perf_counter() - wall0, **data)
     # a run that flew to the end filled its arrays: they become the Result's without a copy
@@ -310,10 +309,9 @@ def _end(status: int, info: np.ndarray) -> tuple[EndReason, str]:
     if status == fl.ST_DIVERGED:
         return EndReason.DIVERGED, f"t = {t:.3f} s: state is not finite"
     if status == fl.ST_CRASHED:
-        return EndReason.CRASHED, f"t = {t:.3f} s: a body reached the ground (z = {info[fl.IN_RESIDUAL]:.2f} m)"
-    if status == fl.ST_BAD_THRUST:
-        force = info[fl.IN_VEC:fl.IN_VEC + 3].copy()
-        raise ValueError(f"ThrustSetpoint.force = {force!r}: expected 3 finite numbers [N]")
+        return ground_end(t, float(info[fl.IN_RESIDUAL]))
+    if status == fl.ST_BAD_THRUST:  # the controller's output blew up: a typed end, the log kept
+        return EndReason.DIVERGED, bad_thrust_message(t, info[fl.IN_VEC:fl.IN_VEC + 3])
     raise RuntimeError(f"compiled loop returned unknown status {status}")
 
 

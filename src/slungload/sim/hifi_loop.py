@@ -32,7 +32,7 @@ from slungload.model.propulsion import saturated_speed_command
 from slungload.model.sensors import VehicleSensors
 from slungload.model.wind import WindField
 from slungload.scenario.spec import Scenario
-from slungload.sim.result import EndReason, Result, ResultBuilder
+from slungload.sim.result import EndReason, Result, ResultBuilder, bad_thrust_message, ground_end
 from slungload.sim.views import make_exchange
 
 
@@ -126,6 +126,10 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
             except AlphaSolveError as exc:
                 reason, message = EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
                 break
+            bad = [s.force for s in sps if isinstance(s, ThrustSetpoint) and not np.all(np.isfinite(s.force))]
+            if bad:  # the controller's output blew up: a typed end, the log kept (fast.py: ST_BAD_THRUST)
+                reason, message = EndReason.DIVERGED, bad_thrust_message(t, bad[0])
+                break
             for i in range(nv):
                 stacks[i].update_outer(t, meas[i], sps[i])
                 if isinstance(sps[i], ThrustSetpoint):
@@ -158,7 +162,7 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
         zmax = max(float(np.max(x[[hifi.vehicle_offset(i, nr) + 2 for i in range(nv)]])),
                    float(x[hifi.load_offset(nv, nr) + 2]))
         if zmax >= 0.0:  # the NED origin is on the ground
-            reason, message = EndReason.CRASHED, f"t = {t + dt:.3f} s: a body reached the ground (z = {zmax:.2f} m)"
+            reason, message = ground_end(t + dt, zmax)
             break
         if progress is not None and t + dt >= next_progress:
             progress(t + dt)

@@ -22,10 +22,38 @@ class EndReason(str, Enum):
     SOLVER_FAILED = "solver_failed"  # a root solve (alpha, rotor inflow) did not converge
     CRASHED = "crashed"  # a body reached the ground (z_NED >= 0 with field at z = 0)
     INTERRUPTED = "interrupted"  # stopped by the user
+    CANNOT_HOVER = "cannot_hover"  # no trim exists (Lemma 1 or the rotors' hover solve failed): nothing flown
 
     @property
     def failed(self) -> bool:
-        return self in (EndReason.DIVERGED, EndReason.SOLVER_FAILED, EndReason.CRASHED)
+        return self in (EndReason.DIVERGED, EndReason.SOLVER_FAILED, EndReason.CRASHED, EndReason.CANNOT_HOVER)
+
+
+def empty_signals(scenario) -> dict[str, np.ndarray]:
+    """The required signals of a run that recorded nothing, with their shapes (0, ...) so that
+    columns() and to_dataframe() still name every column."""
+    nv = int(np.shape(scenario.initial.r_vehicles)[0]) if scenario is not None else 2
+    shapes = {"t": (), "r_vehicles": (nv, 3), "v_vehicles": (nv, 3), "tension": (nv,), "thrust_cmd": (nv, 3),
+              "thrust": (nv, 3), "waypoint_index": ()}
+    out = {k: np.zeros((0,) + shapes.get(k, (3,))) for k in ResultBuilder.REQUIRED}
+    out["waypoint_index"] = out["waypoint_index"].astype(int)
+    return out
+
+
+GROUND_ENVELOPE = 1000.0  # [m] below the ground: no body gets there in one step; a state there has blown up
+
+
+def ground_end(t: float, z: float) -> tuple["EndReason", str]:
+    """A body at z_NED >= 0: CRASHED, unless it is so deep that the state has blown up (DIVERGED)."""
+    if z > GROUND_ENVELOPE:
+        return EndReason.DIVERGED, (f"t = {t:.3f} s: state left the physical envelope (a body at z = {z:.3g} m, "
+                                    f"more than {GROUND_ENVELOPE:g} m below the ground)")
+    return EndReason.CRASHED, f"t = {t:.3f} s: a body reached the ground (z = {z:.2f} m)"
+
+
+def bad_thrust_message(t: float, force) -> str:
+    """The DIVERGED message of a non-finite thrust command (both loops word it alike)."""
+    return f"t = {t:.3f} s: the cooperative controller commanded a non-finite thrust force {np.asarray(force).tolist()} N"
 
 
 @dataclass(frozen=True)
@@ -115,7 +143,7 @@ class Result:
 
         def add(name, arr, labels):
             arr = np.asarray(arr)
-            flat = arr.reshape(arr.shape[0], -1)
+            flat = arr.reshape(arr.shape[0], int(np.prod(arr.shape[1:])))  # not -1: N may be 0
             for k in range(flat.shape[1]):
                 cols[f"{name}{labels(k)}"] = flat[:, k]
 
@@ -186,9 +214,10 @@ class ResultBuilder:
                 data[k] = arr
             else:
                 extras[k] = arr
+        empty = empty_signals(self.scenario)
         for k in self.REQUIRED:
-            if k not in data:
-                data[k] = np.zeros((0,))
+            if k not in data or not n:
+                data[k] = empty[k]
         data["waypoint_index"] = data["waypoint_index"].astype(int)
         return Result(scenario=self.scenario, end_reason=end_reason, message=message,
                       extras=extras, wall_time=wall_time, **data)

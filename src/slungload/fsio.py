@@ -48,9 +48,11 @@ def check_output_dir(folder: str | Path, option: str = "--out") -> Path:
         raise OutputError(option, str(folder), "is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
+        for stale in out.glob(".slungload-probe-*"):  # left by a process killed between these lines
+            stale.unlink(missing_ok=True)
         probe = out / f".slungload-probe-{os.getpid()}"
         probe.write_bytes(b"")
-        probe.unlink()
+        probe.unlink(missing_ok=True)
     except OSError as exc:
         raise OutputError(option, str(folder), f"cannot write there ({exc.strerror or exc})") from None
     return out

@@ -196,7 +196,8 @@ def _variation(path: str, entry: Any, base_dict: dict) -> Variation:
         lo, hi = _pair(fkey, raw[:2], bshape)
         args = (lo, hi, _count(f"{fkey}[2]", raw[2]))
     elif kind == "integers":
-        if not isinstance(raw, list) or len(raw) != 2 or not all(_is_number(x) and math.isfinite(x) and x == int(x) for x in raw):
+        if not isinstance(raw, list) or len(raw) != 2 or not all(
+                _is_number(x) and math.isfinite(x) and x == int(x) for x in raw):
             raise CampaignError(fkey, raw, "expected [lo, hi], whole numbers (both included)")
         if raw[0] > raw[1]:
             raise CampaignError(fkey, raw, "lo must not exceed hi")

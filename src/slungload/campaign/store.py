@@ -60,7 +60,7 @@ class ResultStore:
         """
         check_output_dir(self.out)
         markers = ("campaign.json", "results", "results.parquet")
-        if not self.force and any(True for _ in self.out.iterdir()) and not any(
+        if not self.force and any(not _ours(e.name) for e in self.out.iterdir()) and not any(
                 (self.out / m).exists() for m in markers):
             raise CampaignError("--out", str(self.out),
                                 "is not empty and is not a campaign folder (no campaign.json or results); "
@@ -208,6 +208,11 @@ class ResultStore:
             for p in parts:  # only after the merged file is in place
                 p.unlink()
         return self.load()
+
+
+def _ours(name: str) -> bool:
+    """Files a killed campaign may leave in a folder before it became a campaign folder."""
+    return name == ".lock" or name.startswith(".slungload-probe-") or (name.startswith(".") and name.endswith(".tmp"))
 
 
 class StoreWriteError(OSError):

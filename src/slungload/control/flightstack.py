@@ -48,7 +48,7 @@ from slungload.control import px4
 from slungload.control.allocation import YAW, Allocation
 from slungload.control.interfaces import (PositionSetpoint, RotorCommand, ThrustSetpoint,
                                           VehicleMeasurement)
-from slungload.scenario.spec import G0, Scenario, ScenarioError
+from slungload.scenario.spec import G0, CannotHoverError, Scenario, ScenarioError
 
 _SAT_EPS = 1e-6  # normalised torque below which an axis counts as fully allocated
 
@@ -100,7 +100,7 @@ class PX4FlightStack:
         else:
             hover = prm.MPC_THR_HOVER
         if not prm.MPC_THR_MIN < hover < prm.MPC_THR_MAX:
-            raise ScenarioError("px4.hover_thrust_source", prm.hover_thrust_source,
+            raise CannotHoverError("px4.hover_thrust_source", prm.hover_thrust_source,
                                 f"hover thrust {hover:.3f} is outside (MPC_THR_MIN, MPC_THR_MAX) = "
                                 f"({prm.MPC_THR_MIN}, {prm.MPC_THR_MAX}): the vehicle cannot hover")
         self.hover_thrust = float(hover)  # T_h, normalised

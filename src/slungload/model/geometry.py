@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slungload.scenario.spec import G0, Scenario, ScenarioError
+from slungload.scenario.spec import G0, CannotHoverError, Scenario, ScenarioError
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ def loaded_length(K: float, L: float, a_norm: float, ml: float, g: float = G0):
             break
         s_hi *= 2.0
     else:
-        raise ScenarioError("cable", {"K": K, "L": L, "|a|": a_norm},
+        raise CannotHoverError("cable", {"K": K, "L": L, "|a|": a_norm},
                             "the quartic (25) has no real root above L: no loaded equilibrium")
     s_root = brentq(f, 0.0, s_hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
     return L + s_root, roots, p

@@ -71,7 +71,7 @@ from slungload.model.rigidbody import (
 )
 from slungload.model.propulsion import motor_derivative, shaft_power
 from slungload.model.rotor import NORMAL, pack_rotor, rotor_forces, rotor_forces_into
-from slungload.scenario.spec import G0, Scenario, ScenarioError
+from slungload.scenario.spec import G0, CannotHoverError, Scenario, ScenarioError
 
 # --------------------------------------------------------------------------- state layout
 IDX_P, IDX_V, IDX_Q, IDX_W, IDX_ROTOR = 0, 3, 6, 10, 13  # offsets inside one vehicle block
@@ -491,7 +491,8 @@ def hover_rotor_speed(params: np.ndarray, thrust: float, z_ned: float) -> float:
 
     lo, hi = 0.3 * om_q, 3.0 * om_q
     if excess(lo) > 0 or excess(hi) < 0:
-        raise RuntimeError(f"no hover rotor speed in [{lo:.0f}, {hi:.0f}] rad/s for thrust {thrust:.1f} N")
+        raise CannotHoverError("rotor", f"thrust {thrust:.1f} N",
+                               f"no hover rotor speed in [{lo:.0f}, {hi:.0f}] rad/s gives it (BEMT)")
     return float(brentq(excess, lo, hi, xtol=1e-12, rtol=1e-14))
 
 

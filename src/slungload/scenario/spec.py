@@ -37,6 +37,14 @@ class ScenarioError(ValueError):
         super().__init__(f"{field_name} = {value!r}: {reason}")
 
 
+class CannotHoverError(ScenarioError):
+    """No hover exists for this scenario (no trim, no rotor speed, hover thrust out of range).
+
+    A ScenarioError where it is raised; ``slungload.sim.run`` turns it into a run that ends
+    ``cannot_hover`` before its first step.
+    """
+
+
 # --------------------------------------------------------------------------- helpers
 def _set(obj, name, value):
     object.__setattr__(obj, name, value)
@@ -88,7 +96,11 @@ def _num(obj, name: str, *, positive=False, nonneg=False, lo=None, hi=None, inte
 
 def _choice(obj, name: str, choices):
     raw = getattr(obj, name)
-    if raw not in choices:
+    try:
+        known = raw in choices
+    except TypeError:  # unhashable (a list or table where a word belongs)
+        known = False
+    if not known:
         raise ScenarioError(name, raw, f"must be one of {sorted(choices)}")
     return raw
 
@@ -646,8 +658,8 @@ class SimSettings:
         if steps / self.record_every > MAX_RECORDED_SAMPLES:
             raise ScenarioError("sim.t_final", self.t_final,
                                 f"t_final / (dt record_every) = {steps / self.record_every:.3g} recorded samples "
-                                f"exceeds the memory limit {MAX_RECORDED_SAMPLES:.0e} (~{MAX_RECORDED_SAMPLES * 1e-9:g} kB "
-                                "each, hi-fi); raise sim.record_every or shorten t_final")
+                                f"exceeds the memory limit {MAX_RECORDED_SAMPLES:.0e} (a hi-fi sample is ~0.8 kB); "
+                                "raise sim.record_every or shorten t_final")
 
 
 # --------------------------------------------------------------------------- scenario

@@ -19,6 +19,15 @@ def run(scenario, **kwargs) -> Result:
     controller object (or anything else :func:`fast.unsupported_reason` names) flies the
     reference loop.
     """
+    from slungload.scenario.spec import CannotHoverError
+
+    try:
+        return _dispatch(scenario, **kwargs)
+    except CannotHoverError as exc:  # no trim or hover: a typed end before the first step, not a traceback
+        return ResultBuilder(scenario).build(EndReason.CANNOT_HOVER, f"t = 0.000 s: {exc}", wall_time=0.0)
+
+
+def _dispatch(scenario, **kwargs) -> Result:
     engine = scenario.sim.engine
     if engine != "reference":
         from slungload.sim.fast import run_fast, unsupported_reason

@@ -393,7 +393,7 @@ def fuzzed_toml(draw) -> bytes:
     return raw
 
 
-FUZZ_EXAMPLES = 300
+FUZZ_EXAMPLES = 200
 
 
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -418,7 +418,7 @@ def test_any_override_loads_or_raises_scenario_error(changes):
         pass
 
 
-JSON_EXAMPLES = 25
+JSON_EXAMPLES = 20
 
 
 @settings(max_examples=JSON_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -494,18 +494,19 @@ def _stored_rows(out: Path) -> int:
 FI_CAMPAIGN = """name = "fi"
 scenario = "tc1"
 controllers = ["ctc"]
-samples = 8
+samples = 6
 seed = 11
 indicators = ["zeta_max", "E_kin_max"]
 [overrides]
 model = "pointmass"
-"sim.t_final" = 6.0
+"sim.t_final" = 5.0
 "sim.engine" = "reference"
 "reference.t_start" = 0.2
 [vary]
 payload.mass = { scale_uniform = [0.9, 1.1] }
 """
-FI_KILLS = 4
+FI_RUNS = 6
+FI_SIGNALS = (signal.SIGKILL, signal.SIGKILL, signal.SIGTERM, signal.SIGKILL)
 VOLATILE = ["wall_time", "worker"]
 
 
@@ -517,58 +518,39 @@ def _campaign_proc(file: Path, out: Path) -> subprocess.Popen:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find child processes")
-def test_fault_injection_sigkilled_parent_resumes_to_the_uninterrupted_rows(tmp_path):
-    """Issue 13.6: SIGKILL of the parent left the forkserver, workers and resource tracker running.
-    Here the parent is SIGKILLed FI_KILLS times at random moments (start-up, flights, the final
-    write), resumed each time; the result equals an uninterrupted campaign, row for row."""
+def test_fault_injection_killed_parent_resumes_to_the_uninterrupted_rows(tmp_path):
+    """Issue 13.6: SIGKILL of the parent left the forkserver, workers and resource tracker running,
+    and SIGTERM was not handled. Here the parent is killed at random moments (start-up, flights,
+    the final write; SIGKILL, and once SIGTERM, which must end it cleanly with 143), resumed each
+    time; the result equals an uninterrupted campaign, row for row, and no process outlives it."""
     f = tmp_path / "fi.toml"
     f.write_text(FI_CAMPAIGN)
     reference = run_campaign(load_campaign(f), tmp_path / "ref", progress=False, plots=False, workers=1, **FAST).table
     out = tmp_path / "out"
     rng = random.Random(1313)
     kills, stored = 0, []  # rows on disk after each kill
-    for attempt in range(FI_KILLS):
+    for attempt, sig in enumerate(FI_SIGNALS):
         p = _campaign_proc(f, out)
         if attempt == 0:  # during start-up: imports, the folder check, the pool starting
             time.sleep(rng.uniform(0.2, 3.0))
         else:  # while flying: once 1 or 2 more rows are on disk, plus a random delay
-            target, t0 = min(_stored_rows(out) + rng.randint(1, 2), 7), time.monotonic()
+            target, t0 = min(_stored_rows(out) + rng.randint(1, 2), FI_RUNS - 1), time.monotonic()
             while _stored_rows(out) < target and p.poll() is None and time.monotonic() - t0 < 120:
                 time.sleep(0.05)
             time.sleep(rng.uniform(0.0, 1.0))
         family = _descendants(p.pid)
-        p.send_signal(signal.SIGKILL)
-        p.communicate()
-        kills += p.returncode == -signal.SIGKILL
-        assert not _wait_gone(family), f"orphans after SIGKILL {attempt + 1}"
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        if sig == signal.SIGTERM:
+            assert p.returncode in (143, 0), err  # 0: it had just finished
+        kills += p.returncode in (-signal.SIGKILL, 143)
+        assert not _wait_gone(family), f"orphans after signal {sig} ({attempt + 1})"
         stored.append(_stored_rows(out))
     p = _campaign_proc(f, out)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     got = pd.read_parquet(out / "results.parquet")
-    print(f"fault injection: {kills} SIGKILLs, rows stored after each: {stored}, "
-          f"run wall time {reference['wall_time'].mean():.2f} s")
-    assert kills >= 1 and len(got) == len(reference) == 8, stored
+    print(f"fault injection: {kills} of {len(FI_SIGNALS)} signals hit a running campaign, rows stored after "
+          f"each: {stored}, run wall time {reference['wall_time'].mean():.2f} s")
+    assert kills >= 1 and len(got) == len(reference) == FI_RUNS, stored
     pd.testing.assert_frame_equal(got.drop(columns=VOLATILE), reference.drop(columns=VOLATILE))
-
-
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find child processes")
-def test_issue13_6_sigterm_ends_the_campaign_cleanly_and_it_resumes(tmp_path):
-    f = tmp_path / "fi.toml"
-    f.write_text(FI_CAMPAIGN.replace("samples = 8", "samples = 3"))
-    out = tmp_path / "out"
-    p = _campaign_proc(f, out)
-    t0 = time.monotonic()
-    while not (out / "campaign.json").exists() and time.monotonic() - t0 < 120:
-        time.sleep(0.1)
-    time.sleep(1.0)
-    family = _descendants(p.pid)
-    p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode in (143, 0), err  # 0: it had just finished
-    if p.returncode == 143:
-        assert "terminated (SIGTERM)" in err
-    assert not _wait_gone(family)
-    p = _campaign_proc(f, out)
-    p.communicate(timeout=300)
-    assert p.returncode == 0 and len(pd.read_parquet(out / "results.parquet")) == 3

@@ -47,7 +47,7 @@ def _finite_array(field: str, raw, shape: tuple) -> np.ndarray:
     """``raw`` as a finite float array broadcastable to ``shape`` (a scalar always is)."""
     try:
         arr = np.array(raw, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise CampaignError(field, raw, "expected a number or a list of numbers") from None
     if not np.all(np.isfinite(arr)):
         raise CampaignError(field, raw, "must be finite")

@@ -6,11 +6,15 @@ Layout of ``out/``::
     results/part-NNNNNN.parquet  rows as they finish, a few seconds' worth per part
     results.parquet          every row so far, one per run id (written by consolidate)
 
-Rows are keyed by ``run_id`` and the campaign's ``spec_hash``: a folder holding results of a
-different spec is refused, so a rerun never mixes two campaigns. Parts are written to a
-temporary name and renamed, so a killed process leaves whole files only. A row waits in memory
-only if a part was written less than ``flush_seconds`` before it; those few rows are what a
-parent killed outright (SIGKILL) can lose.
+Rows are keyed by ``run_id`` and the campaign's ``spec_hash``: a folder holding rows of a
+different spec is refused (the hashes are read from the stored rows themselves, so a lost or
+edited campaign.json changes nothing), so a rerun never mixes two campaigns and never drops a
+row it did not write; consolidation keeps every stored row. A non-empty folder that is not a
+campaign folder is refused unless ``force``. Every file is written to a temporary name and
+renamed, so a killed process or a full disk leaves whole files only; a stored file that cannot
+be read is moved aside (``NAME.corrupt-N``), never deleted. A row waits in memory only if a
+part was written less than ``flush_seconds`` before it; those few rows are what a parent
+killed outright (SIGKILL) can lose, and they are flown again on resume.
 """
 from __future__ import annotations
 

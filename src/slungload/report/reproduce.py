@@ -380,8 +380,10 @@ def make_figures(report: ReproductionReport, fig_dir: Path) -> dict:
 
 
 def _write(path: Path, text: str, files: list) -> None:
+    from slungload.fsio import atomic_write_text
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text, encoding="utf-8")
+    atomic_write_text(path, text)
     files.append(path)
 
 
@@ -503,8 +505,9 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers = {workers!r}: must be a positive integer")
     plans = plan_runs(model, refs, quick=quick, t_final=t_final, overrides=overrides, beyond=beyond)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from slungload.fsio import check_output_dir
+
+    out = check_output_dir(out_dir)  # before any flight: a file or an unwritable place is refused now
     settings = _settings(plans, model, quick, refs, workers, overrides)
     prog = Progress(plans, min(workers, max(1, sum(p.available for p in plans))), stream=stream, enabled=progress)
     prog.start(model)

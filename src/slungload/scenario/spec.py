@@ -55,7 +55,7 @@ def _vec(obj, name: str, n: int) -> np.ndarray:
     raw = getattr(obj, name)
     try:
         arr = np.array(raw, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ScenarioError(name, raw, f"expected {n} numbers") from None
     if arr.size == 1 and n > 1:
         arr = np.full(n, float(arr[0]))
@@ -352,7 +352,7 @@ class ImprovedGains:
             raw = getattr(self, nm)
             try:
                 arr = np.array(raw, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ScenarioError(f"sdc.{nm}", raw, "expected 3 numbers") from None
             if arr.size == 1:
                 arr = np.full(3, float(arr[0]))
@@ -583,7 +583,7 @@ class ReferenceSpec:
         wp = self.waypoints
         try:
             arr = np.array(wp, dtype=float).reshape(-1, 3) if len(wp) else np.zeros((0, 3))
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ScenarioError("reference.waypoints", wp, "expected a list of [x, y, z]") from None
         if not np.all(np.isfinite(arr)):
             raise ScenarioError("reference.waypoints", wp, "must be finite")
@@ -604,7 +604,7 @@ class InitialState:
             raw = getattr(self, nm)
             try:
                 arr = np.array(raw, dtype=float)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]") from None
             if arr.ndim != 2 or arr.shape[1] != 3:
                 raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]")
@@ -751,8 +751,9 @@ def _rk4_gain(z: complex) -> float:
 def check_plausible(sc: "Scenario") -> None:
     """Physical plausibility of a whole scenario, with the limit named in the message.
 
-    * the team can lift itself and the load: (2 m + m_l) g below the total full-throttle thrust
-      of the quadratic control model, sum_j kT_j omega_max^2 per vehicle (Sec. 3.1);
+    * the team can lift itself and the load (hi-fi plant, whose rotors saturate; the point-mass
+      plant applies any force): (2 m + m_l) g below the total full-throttle thrust of the
+      quadratic control model, sum_j kT_j omega_max^2 per vehicle (Sec. 3.1);
     * the cable can hold the load: its static stretch m_l g / (2 K) stays below its length;
     * the cable is a cable: L <= CABLE_LENGTH_MAX;
     * the plant's RK4 step is stable on the stiffest cable mode (the load against the two
@@ -765,7 +766,7 @@ def check_plausible(sc: "Scenario") -> None:
     n_up = float(np.sum(sc.rotor_layout.upper))
     thrust_max = (n_up * sc.rotor.kT_up + (8 - n_up) * sc.rotor.kT_down) * sc.motor.omega_max ** 2  # per vehicle [N]
     weight = (nv * m + ml) * G0
-    if not weight < nv * thrust_max:
+    if sc.model == "hifi" and not weight < nv * thrust_max:  # the point-mass plant's thrust is unbounded
         if not nv * m * G0 < nv * thrust_max:
             raise ScenarioError("vehicle.mass", m, f"a vehicle cannot lift itself: m g = {m * G0:.4g} N exceeds its "
                                                    f"full-throttle thrust {thrust_max:.4g} N (kT omega_max^2 summed "

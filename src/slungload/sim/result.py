@@ -53,7 +53,7 @@ def ground_end(t: float, z: float) -> tuple["EndReason", str]:
 
 def bad_thrust_message(t: float, force) -> str:
     """The DIVERGED message of a non-finite thrust command (both loops word it alike)."""
-    return f"t = {t:.3f} s: the cooperative controller commanded a non-finite thrust force {np.asarray(force).tolist()} N"
+    return f"t = {t:.3f} s: the cooperative controller commanded a non-finite thrust force {np.asarray(force).tolist()}"
 
 
 @dataclass(frozen=True)

@@ -494,18 +494,18 @@ def _stored_rows(out: Path) -> int:
 FI_CAMPAIGN = """name = "fi"
 scenario = "tc1"
 controllers = ["ctc"]
-samples = 6
+samples = 8
 seed = 11
 indicators = ["zeta_max", "E_kin_max"]
 [overrides]
 model = "pointmass"
-"sim.t_final" = 5.0
+"sim.t_final" = 40.0
 "sim.engine" = "reference"
 "reference.t_start" = 0.2
 [vary]
 payload.mass = { scale_uniform = [0.9, 1.1] }
 """
-FI_RUNS = 6
+FI_RUNS = 8
 FI_SIGNALS = (signal.SIGKILL, signal.SIGKILL, signal.SIGTERM, signal.SIGKILL)
 VOLATILE = ["wall_time", "worker"]
 
@@ -528,24 +528,30 @@ def test_fault_injection_killed_parent_resumes_to_the_uninterrupted_rows(tmp_pat
     reference = run_campaign(load_campaign(f), tmp_path / "ref", progress=False, plots=False, workers=1, **FAST).table
     out = tmp_path / "out"
     rng = random.Random(1313)
-    kills, stored = 0, []  # rows on disk after each kill
+    kills, stored = 0, []  # (exit code, rows on disk before the signal, after it)
     for attempt, sig in enumerate(FI_SIGNALS):
+        started = time.time()
         p = _campaign_proc(f, out)
+        if sig == signal.SIGTERM:  # once this process has opened the store (its handler is in place)
+            meta = out / "campaign.json"
+            while p.poll() is None and not (meta.exists() and meta.stat().st_mtime >= started - 1):
+                time.sleep(0.05)
         if attempt == 0:  # during start-up: imports, the folder check, the pool starting
             time.sleep(rng.uniform(0.2, 3.0))
         else:  # while flying: once 1 or 2 more rows are on disk, plus a random delay
             target, t0 = min(_stored_rows(out) + rng.randint(1, 2), FI_RUNS - 1), time.monotonic()
             while _stored_rows(out) < target and p.poll() is None and time.monotonic() - t0 < 120:
                 time.sleep(0.05)
-            time.sleep(rng.uniform(0.0, 1.0))
-        family = _descendants(p.pid)
+            time.sleep(rng.uniform(0.0, 0.5))
+        family, rows_before = _descendants(p.pid), _stored_rows(out)
         p.send_signal(sig)
         _, err = p.communicate(timeout=60)
-        if sig == signal.SIGTERM:
-            assert p.returncode in (143, 0), err  # 0: it had just finished
+        if sig == signal.SIGTERM:  # 0: it had just finished; -15: after its last word, the work all done
+            assert p.returncode in (143, 0) or (p.returncode == -signal.SIGTERM and rows_before == FI_RUNS), err
+            assert p.returncode != 143 or "terminated (SIGTERM)" in err
         kills += p.returncode in (-signal.SIGKILL, 143)
         assert not _wait_gone(family), f"orphans after signal {sig} ({attempt + 1})"
-        stored.append(_stored_rows(out))
+        stored.append((p.returncode, rows_before, _stored_rows(out)))
     p = _campaign_proc(f, out)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 
 import numpy as np
 
@@ -227,9 +229,18 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _on_sigterm(signum, frame):
+    from slungload.campaign.cli import Terminated
+
+    raise Terminated()
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():  # SIGTERM: the same clean stop as Ctrl-C
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args.func(args) or 0)
     except ScenarioError as exc:
@@ -238,9 +249,13 @@ def main(argv=None) -> int:
     except OSError as exc:  # disk full, a file vanished: a message, not a traceback
         print(f"slungload: error: {exc}", file=sys.stderr)
         return 4
-    except KeyboardInterrupt:
-        print("slungload: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        term = type(exc).__name__ == "Terminated"
+        print(f"slungload: {'terminated (SIGTERM)' if term else 'interrupted'}", file=sys.stderr)
+        return 143 if term else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

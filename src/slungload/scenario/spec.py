@@ -24,6 +24,7 @@ G0 = 9.80665  # standard gravity [m/s^2]
 SEED_MAX = 2**53  # sim.seed: the largest whole number float holds exactly
 MAX_STEPS = 1e9  # plant steps of one run (t_final / dt)
 MAX_RECORDED_SAMPLES = 5e6  # recorded samples of one run (~0.8 kB each in the hi-fi log: ~4 GB)
+STEP_STIFFNESS_MAX = 100.0  # |lambda| dt of the stiffest cable mode: beyond, RK4 overflows within steps
 CABLE_LENGTH_MAX = 1000.0  # [m]: beyond this the massless cable (Table 1's model) is not a cable
 
 
@@ -743,11 +744,6 @@ def _check_name(name: str) -> None:
                                           "'.', at most 128 characters): it names output files")
 
 
-def _rk4_gain(z: complex) -> float:
-    """|R(z)| of the classical RK4 step, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24."""
-    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
-
-
 def check_plausible(sc: "Scenario") -> None:
     """Physical plausibility of a whole scenario, with the limit named in the message.
 
@@ -756,8 +752,11 @@ def check_plausible(sc: "Scenario") -> None:
       quadratic control model, sum_j kT_j omega_max^2 per vehicle (Sec. 3.1);
     * the cable can hold the load: its static stretch m_l g / (2 K) stays below its length;
     * the cable is a cable: L <= CABLE_LENGTH_MAX;
-    * the plant's RK4 step is stable on the stiffest cable mode (the load against the two
-      vehicles, omega^2 = K (2/m_l + 1/m), damping C (2/m_l + 1/m)): |R(lambda dt)| <= 1.
+    * the plant's RK4 step can at least start on the stiffest cable mode (the load against the
+      two vehicles, omega^2 = K (2/m_l + 1/m), damping C (2/m_l + 1/m)): |lambda| dt <= 100.
+      RK4 is stable to |lambda| dt ~ 2.8; between the two a run is allowed and ends
+      ``diverged`` (a typed end, its log kept), beyond it would overflow within a few steps,
+      a refusal rather than a flight.
     """
     m, ml, nv = sc.vehicle.mass, sc.payload.mass, sc.initial.r_vehicles.shape[0]
     K, C, L = sc.cable.stiffness, sc.cable.damping, sc.cable.length
@@ -780,17 +779,12 @@ def check_plausible(sc: "Scenario") -> None:
         raise ScenarioError("cable.stiffness", K, f"the cable cannot hold the load: static stretch m_l g / (2 K) = "
                                                   f"{stretch:.4g} m exceeds its length L = {L:g} m")
     inv_mu = 2.0 / ml + 1.0 / m
-    w2, c = K * inv_mu, C * inv_mu  # x'' + c x' + w2 x = 0
+    w2, c = K * inv_mu, C * inv_mu  # x'' + c x' + w2 x = 0: lambda = (-c +- sqrt(c^2 - 4 w2)) / 2
     dt = sc.sim.dt
-    if math.isfinite(w2) and math.isfinite(c) and (w2 + c * c) * dt * dt < 9.0:
-        # RK4's stability region lies inside |z| < 2.9, so beyond 3 no evaluation is needed
-        root = cmath.sqrt(c * c - 4.0 * w2)
-        gain = max(_rk4_gain((-c + root) / 2.0 * dt), _rk4_gain((-c - root) / 2.0 * dt))
-    else:
-        gain = math.inf
-    if not gain <= 1.0 + 1e-12:
+    lam_dt = (abs(-c - cmath.sqrt(c * c - 4.0 * w2)) / 2.0 * dt) if math.isfinite(w2 + c) else math.inf
+    if not lam_dt <= STEP_STIFFNESS_MAX:
         raise ScenarioError("cable.stiffness", K,
-                            f"the cable's axial mode (omega = sqrt(K (2/m_l + 1/m)) = {math.sqrt(w2):.4g} rad/s, "
-                            f"with payload.mass m_l = {ml:g} kg, vehicle.mass m = {m:g} kg, C = {C:g} N s/m) is "
-                            f"unstable under the RK4 step sim.dt = {dt:g} s (|R| = {gain:.3g} > 1); lower sim.dt "
-                            "or K, or raise the masses")
+                            f"the cable's axial mode (omega = sqrt(K (2/m_l + 1/m)) = {math.sqrt(w2):.4g} rad/s, with "
+                            f"payload.mass m_l = {ml:g} kg, vehicle.mass m = {m:g} kg, damping C = {C:g} N s/m) gives "
+                            f"|lambda| sim.dt = {lam_dt:.3g}, beyond {STEP_STIFFNESS_MAX:g}: the plant's RK4 step "
+                            "(stable to ~2.8) would overflow within a few steps; lower sim.dt or K, or raise the masses")

@@ -787,4 +787,5 @@ def check_plausible(sc: "Scenario") -> None:
                             f"the cable's axial mode (omega = sqrt(K (2/m_l + 1/m)) = {math.sqrt(w2):.4g} rad/s, with "
                             f"payload.mass m_l = {ml:g} kg, vehicle.mass m = {m:g} kg, damping C = {C:g} N s/m) gives "
                             f"|lambda| sim.dt = {lam_dt:.3g}, beyond {STEP_STIFFNESS_MAX:g}: the plant's RK4 step "
-                            "(stable to ~2.8) would overflow within a few steps; lower sim.dt or K, or raise the masses")
+                            "(stable to ~2.8) would overflow within a few steps; lower sim.dt or K, or raise the "
+                            "masses")

@@ -1,14 +1,21 @@
 """The ``slungload`` command line.
 
-    slungload geometry SCENARIO [--json]
-    slungload analyze SCENARIO [--json]
-    slungload run SCENARIO [--controller ctc|vc] [--model hifi|pointmass] [--t-final S] [--out DIR]
-    slungload reproduce [--out DIR] [--quick]
+    slungload geometry SCENARIO [--set KEY=VALUE ...] [--json]
+    slungload analyze SCENARIO [--set KEY=VALUE ...] [--json]
+    slungload run SCENARIO [--controller ctc|vc|sdc] [--model hifi|pointmass] [--reference KIND]
+                  [--t-final S] [--seed N] [--set KEY=VALUE ...] [--out DIR [--csv] [--record-rate HZ]] [--json]
+    slungload reproduce [--out DIR] [--quick] [--references step,quintic,px4] [--workers N] [--set KEY=VALUE ...]
     slungload campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--dask-local N]
-    slungload tune SCENARIO [--controller ctc|sdc] [--json]
+    slungload tune SCENARIO [--controller ctc|sdc] [--set KEY=VALUE ...] [--json]
+    slungload plot RUN [--out DIR]
+    slungload animate RUN --out FILE.mp4|.gif|.html
     slungload scenarios
+    slungload --version
 
-SCENARIO is a shipped name (``tc1``, ``tc2``) or a path to a TOML file.
+SCENARIO is a shipped name (``tc1``, ``tc2``) or a path to a TOML file. ``--set KEY=VALUE``
+(repeatable) changes one value of it: KEY is the dotted path the Python API uses
+(``payload.mass``, ``reference.kind``), VALUE a TOML value (a bare word is a string). A bad key
+or value is refused like a bad file.
 
 Exit status: 0 done; 1 an internal error (a bug: please report the traceback); 2 refused (a
 bad scenario, option or output place, named with its value and the reason, before any work);
@@ -27,6 +34,7 @@ import threading
 
 import numpy as np
 
+from slungload.argtypes import add_set_option, settings_dict
 from slungload.scenario.spec import ScenarioError
 
 
@@ -71,7 +79,7 @@ def cmd_geometry(args) -> int:
     from slungload import load_scenario
     from slungload.model.geometry import trim_for
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, **settings_dict(args.set))
     tr = trim_for(sc)
     bad = [k for k, v in tr.as_dict().items() if json.dumps(strict_json(v)) != json.dumps(v, default=_json_default)]
     if bad:  # validation should make this impossible; never print nan/inf trims with exit 0
@@ -98,7 +106,7 @@ def cmd_analyze(args) -> int:
     from slungload import load_scenario
     from slungload.control.analysis import analyze
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, **settings_dict(args.set))
     res = analyze(sc)
     if args.json:
         print(dumps(res))
@@ -129,7 +137,7 @@ def cmd_run(args) -> int:
     from slungload.fsio import OutputError, atomic_path, check_output_dir, inside
     from slungload.sim import run
 
-    over = {}
+    over = settings_dict(args.set)  # the dedicated options below win over --set
     if args.controller:
         over["controller"] = args.controller
     if args.model:
@@ -140,15 +148,23 @@ def cmd_run(args) -> int:
         over["sim.seed"] = args.seed
     if args.reference:
         over["reference.kind"] = args.reference
+    if args.record_rate is not None:
+        if not (args.record_rate > 0 and np.isfinite(args.record_rate)):
+            raise ScenarioError("--record-rate", args.record_rate, "must be a positive rate in Hz")
+        base = load_scenario(args.scenario, **over)
+        over["sim.record_every"] = max(1, int(round(1.0 / (args.record_rate * base.sim.dt))))
     sc = load_scenario(args.scenario, **over)
-    path = None
+    paths = {}
     if args.out:  # checked before the flight: a refused output never costs a flight
         out = check_output_dir(args.out)
-        path = out / f"{sc.name}-{sc.model}-{sc.controller}.csv"
-        if not inside(path, out) or path.parent.resolve() != out.resolve():
-            raise OutputError("name", sc.name, f"would write outside --out {args.out}")
-        if path.is_dir():
-            raise OutputError("--out", args.out, f"{path.name} there is a folder")
+        stem = f"{sc.name}-{sc.model}-{sc.controller}-{sc.reference.kind}-seed{sc.sim.seed}"
+        for kind in ("parquet", "json") + (("csv",) if args.csv else ()):
+            path = out / f"{stem}.{kind}"
+            if not inside(path, out) or path.parent.resolve() != out.resolve():
+                raise OutputError("name", sc.name, f"would write outside --out {args.out}")
+            if path.is_dir():
+                raise OutputError("--out", args.out, f"{path.name} there is a folder")
+            paths[kind] = path
     print(f"flying {sc.name} ({sc.model} plant, {sc.controller.upper()}, reference {sc.reference.kind}, "
           f"{sc.sim.t_final:g} s) ...", file=sys.stderr)
     res = run(sc)
@@ -163,16 +179,28 @@ def cmd_run(args) -> int:
     except Exception as exc:  # a run too short to measure (ended at t = 0): its end reason still counts
         print(f"indicators not computed: {type(exc).__name__}: {exc}", file=sys.stderr)
         ind = {}
+    summary = {"scenario": sc.name, "controller": sc.controller, "model": sc.model,
+               "reference": sc.reference.kind, "seed": sc.sim.seed,
+               "end_reason": res.end_reason.value, "message": res.message,
+               "t_end": float(res.t[-1]) if len(res.t) else None, "indicators": ind}
     if args.json:
-        print(dumps({"scenario": sc.name, "controller": sc.controller, "model": sc.model,
-                     "end_reason": res.end_reason.value, "message": res.message, "indicators": ind}))
+        print(dumps(summary))
     else:
         for k, v in ind.items():
             print(f"  {k:>14s} = {v:.6g}" if isinstance(v, (int, float)) else f"  {k:>14s} = {v}")
-    if path is not None:
-        with atomic_path(path) as tmp:
-            res.to_dataframe().to_csv(tmp)
-        print(f"time series written to {Path(path)}", file=sys.stderr)
+    if paths:
+        from slungload.scenario.loader import scenario_to_dict
+
+        df = res.to_dataframe()
+        with atomic_path(paths["parquet"]) as tmp:
+            df.to_parquet(tmp, compression="zstd")
+        if "csv" in paths:
+            with atomic_path(paths["csv"]) as tmp:
+                df.to_csv(tmp, float_format="%.9g")
+        with atomic_path(paths["json"]) as tmp:  # the summary and the scenario as flown, beside the series
+            Path(tmp).write_text(dumps({**summary, "scenario_spec": scenario_to_dict(sc)}) + "\n", encoding="utf-8")
+        for p in paths.values():
+            print(f"written: {Path(p)}", file=sys.stderr)
     return 0 if not res.end_reason.failed else 3
 
 
@@ -266,26 +294,36 @@ def cmd_animate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from slungload import __version__
+
     ap = argparse.ArgumentParser(prog="slungload", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"slungload {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     g = sub.add_parser("geometry", help="Lemma 1: formation geometry and trim")
     g.add_argument("scenario")
+    add_set_option(g)
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=cmd_geometry)
     a = sub.add_parser("analyze", help="predicted spectra and the coupled closed loop")
     a.add_argument("scenario")
+    add_set_option(a)
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_analyze)
     r = sub.add_parser("run", help="fly one scenario and print its indicators")
     r.add_argument("scenario")
     r.add_argument("--controller", choices=["ctc", "vc", "sdc"])
     r.add_argument("--model", choices=["hifi", "pointmass"])
-    r.add_argument("--reference", choices=["step", "quintic", "px4"])
-    r.add_argument("--t-final", type=float)
-    r.add_argument("--seed", type=int)
-    r.add_argument("--out", help="write the time series (CSV) here")
-    r.add_argument("--json", action="store_true")
+    r.add_argument("--reference", help="reference.kind (step, quintic, px4, ...)")
+    r.add_argument("--t-final", type=float, help="sim.t_final [s]")
+    r.add_argument("--seed", type=int, help="sim.seed")
+    add_set_option(r)
+    r.add_argument("--out", help="folder: <scenario>-<model>-<controller>-<reference>-seed<N>.parquet "
+                                 "(every recorded signal) and .json (summary, indicators, the scenario as flown)")
+    r.add_argument("--csv", action="store_true", help="with --out: also write the series as CSV")
+    r.add_argument("--record-rate", type=float, help="recording rate [Hz] (sim.record_every; default: every "
+                                                     "plant step, 200 Hz)")
+    r.add_argument("--json", action="store_true", help="print the summary as strict JSON")
     r.set_defaults(func=cmd_run)
     s = sub.add_parser("scenarios", help="list the shipped scenarios")
     s.set_defaults(func=cmd_scenarios)

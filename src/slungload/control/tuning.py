@@ -862,8 +862,9 @@ def _print_modes(title, modes):
 
 def cmd_tune(args) -> int:
     from slungload import load_scenario
+    from slungload.argtypes import settings_dict
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, **settings_dict(getattr(args, "set", None)))
     st = TuneSettings(cog_time_constant=args.cog_time_constant, tilt_budget_deg=args.tilt_budget,
                       min_stiffness=args.min_stiffness,
                       maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish)
@@ -903,6 +904,9 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("tune", help="choose gains on the coupled closed loop (linearised, with delay)")
     p.add_argument("scenario")
     p.add_argument("--controller", choices=["sdc", "ctc"], default="sdc")
+    from slungload.argtypes import add_set_option
+
+    add_set_option(p)
     p.add_argument("--cog-time-constant", type=float, default=TuneSettings.cog_time_constant,
                    help="every CoG mode must decay at least this fast [s]")
     p.add_argument("--min-stiffness", type=float, default=TuneSettings.min_stiffness,

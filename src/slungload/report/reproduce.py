@@ -36,7 +36,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Iterable, Sequence, TextIO
 
-from slungload.argtypes import positive_int
+from slungload.argtypes import add_set_option, positive_int, settings_dict
 from slungload.report.paper_values import PAPER_TABLES, TABLE_4_WAYPOINTS
 from slungload.report.runs import (
     BEYOND_VARIANTS, ERROR, MODELS, SERIES_RATE_HZ, PAPER_VARIANTS, REFERENCE_KINDS, SKIPPED, TEST_CASE_VARIANTS, VARIANT_LABELS,
@@ -643,6 +643,7 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--t-final", type=float, default=None, help="every run's length [s] (overrides --quick)")
     p.add_argument("--no-html", action="store_true", help="do not write report.html")
     p.add_argument("--csv", action="store_true", help="also write every run's time series as CSV")
+    add_set_option(p)
     p.add_argument("--no-csv", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old scripts
     p.add_argument("--all-series", action="store_true",
                    help=f"store every recorded sample in float64 (default: {SERIES_RATE_HZ:g} Hz, float32)")
@@ -662,6 +663,7 @@ def cmd_reproduce(args) -> int:
     tables and report.html. With ``--strict``, 3 when any run failed."""
     report = reproduce(args.out, quick=args.quick, model=args.model, references=args.references,
                        workers=args.workers, progress=True, t_final=args.t_final,
+                       overrides=settings_dict(args.set) or None,
                        write_csv=args.csv and not args.no_csv, all_series=args.all_series, html=not args.no_html, ladder=not args.no_ladder,
                        beyond=not args.paper_only, readings=not args.no_readings)
     print(report.summary_text())

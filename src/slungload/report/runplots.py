@@ -354,7 +354,7 @@ def _meta_from_json(path: Path, stem: str) -> RunMeta:
     over = d.get("overrides", d.get("set"))
     if isinstance(over, dict):
         meta.overrides = dict(over)
-    sd = raw.get("scenario") if isinstance(raw.get("scenario"), dict) else None
+    sd = next((raw[k] for k in ("scenario_spec", "scenario") if isinstance(raw.get(k), dict)), None)  # run --out: scenario_spec
     meta.scenario_dict = sd
     if sd is not None:  # a full scenario (scenario_to_dict form) fills what the summary left out
         meta.model = meta.model or sd.get("model")

@@ -68,12 +68,16 @@ HIFI_CASES = [
                         "sim.rotor_model": "quadratic", "sim.record_every": 3, "link.mode": "uniform"}),
     ("tc1", "ctc", 2.0, {"link.delay": 0.02, "link.loss_probability": 0.3, "reference.kind": "px4",
                          "reference.t_start": 0.2, "sim.seed": 7}),
-    # the inner loop's thrust maps (the default "stand_rpm" flies in every case above): the kT map,
+    # the inner loop's thrust maps (the default "stand_inflow" flies in every case above): the kT map,
     # the stand's curve alone, and the rpm trim on quadratic rotors with a fast trim
     ("tc1", "ctc", 3.0, {"link.delay": 0.0, "px4.thrust_map": "kt"}),
     ("tc1", "vc", 3.0, {"px4.thrust_map": "stand", "reference.kind": "quintic", "reference.t_start": 0.5,
                         "reference.duration": 2.0}),
     ("tc2", "ctc", 3.0, {"link.delay": 0.0, "sim.rotor_model": "quadratic", "px4.thrust_trim_tau": 0.05}),
+    # the inflow-aware map, in a move (the discs climb, descend and fly edgewise) and on the stand_rpm trim
+    ("tc1", "ctc", 3.0, {"px4.thrust_map": "stand_inflow", "reference.kind": "quintic", "reference.t_start": 0.5,
+                         "reference.duration": 2.0}),
+    ("tc1", "vc", 3.0, {"px4.thrust_map": "stand_rpm"}),
 ]
 
 
@@ -227,7 +231,7 @@ def test_px4_twins_equal_px4_kernels_bit_for_bit():
         assert np.array_equal(u, allocate_kernel(mix, control))
 
 
-@pytest.mark.parametrize("thrust_map", ["kt", "stand", "stand_rpm"])
+@pytest.mark.parametrize("thrust_map", ["kt", "stand", "stand_rpm", "stand_inflow"])
 def test_stack_twins_equal_the_flight_stack_with_telemetry(thrust_map):
     """stack_outer / stack_inner against PX4FlightStack.update_outer / update_inner, call by call,
     with noisy measurements, rotor-speed telemetry and set-points that saturate the collective
@@ -249,7 +253,7 @@ def test_stack_twins_equal_the_flight_stack_with_telemetry(thrust_map):
     for k in range(600):
         t = 0.005 * k
         q = np.r_[1.0, rng.normal(0, 0.05, 3)]
-        m = VehicleMeasurement(t=t, p=rng.normal(0, 0.1, 3), v=rng.normal(0, 0.1, 3), q=q / np.linalg.norm(q),
+        m = VehicleMeasurement(t=t, p=rng.normal(0, 0.1, 3), v=rng.normal(0, 2.0, 3), q=q / np.linalg.norm(q),
                                omega_b=rng.normal(0, 0.2, 3), a=rng.normal(0, 0.3, 3))
         row[:] = np.concatenate([m.p, m.v, m.q, m.omega_b, m.a])
         if k % 2 == 0:
@@ -263,7 +267,7 @@ def test_stack_twins_equal_the_flight_stack_with_telemetry(thrust_map):
         # at u ~ 1e-16 turns them into Omega_max sqrt(eps) ~ 1e-6 rad/s (sqrt's conditioning at 0)
         np.testing.assert_allclose(cmd, want, rtol=1e-12, atol=1e-5)
         assert s[fb.SS_TRIM] == pytest.approx(st.thrust_trim, rel=1e-9, abs=1e-13)
-    if thrust_map == "stand_rpm":
+    if thrust_map in ("stand_rpm", "stand_inflow"):
         assert st.thrust_trim != 0.0  # the trim did work in this test
     else:
         assert st.thrust_trim == 0.0 and s[fb.SS_TRIM] == 0.0

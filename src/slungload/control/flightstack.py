@@ -39,7 +39,7 @@ turns them into speeds by the paper's control model, ``Omega_j = Omega_max sqrt(
 BEMT plant that delivers 1.56 % too little thrust in hover. ``"stand"`` inverts the thrust
 curve the plant's own coaxial pair gives on a simulated thrust stand
 (:mod:`slungload.control.thrust_curve`), ``Omega_j = Omega_max sqrt(u_j / kappa)``.
-``"stand_rpm"`` (default) adds a collective trim closed on the rotor speeds the ESCs report
+``"stand_rpm"`` adds a collective trim closed on the rotor speeds the ESCs report
 (ESC RPM telemetry; the plant's shaft speeds, noise-free): each call compares the thrust the
 stand's curve gives at the reported speeds, ``kappa sum_j B_n[T, j] (Omega_j / Omega_max)^2``,
 with the thrust asked for one motor lag earlier (the allocated collective through the motor's
@@ -51,7 +51,14 @@ than the mean output asks (Jensen's inequality). The trim sees only the rotors, 
 accelerometer, so it cannot take the cable's pull (or any other external force) for a thrust
 error; PX4's hover-thrust estimator would (docs/flight-stack.md, "Thrust map"). Frozen while
 the allocator cuts the collective (saturation), limited to ``THRUST_TRIM_LIMIT``; without
-telemetry (``rotor_speed=None``) it holds its value.
+telemetry (``rotor_speed=None``) it holds its value. ``"stand_inflow"`` (default) is
+``"stand_rpm"`` on an inflow-aware curve: the hover stand's ``kappa`` times the factor
+``f(lambda_c, mu)`` a wind-tunnel sweep of the same pair gives (``thrust_curve.inflow_table``),
+looked up at the discs' air speeds (the measured navigation velocity rotated into body axes:
+still air, the vehicle does not know the wind) and at each rotor's own speed, in the inversion
+``u_j = kappa f (Omega_j / Omega_max)^2`` and in the trim's delivered-thrust estimate alike (so
+the trim does not undo it). In a move the moving, tilted discs make up to ~0.7 % more thrust per
+Omega^2 than in hover; a hover stand cannot see that, the trim neither.
 
 Air density: the thrust scale T_full = gamma sum_j kT_j Omega_max^2 needs gamma = rho / rho_ref;
 by default the ISA value at the vehicle's initial altitude (an air-data estimate), constant
@@ -72,7 +79,7 @@ from slungload.scenario.spec import G0, Scenario, ScenarioError
 
 _SAT_EPS = 1e-6  # normalised torque below which an axis counts as fully allocated
 THRUST_TRIM_LIMIT = 0.02  # |trim| of "stand_rpm" [normalised thrust] (6 % of the tc1 hover thrust)
-THRUST_MAPS = {"kt": 0, "stand": 1, "stand_rpm": 2}  # px4.thrust_map -> code (the compiled twin's SC_THRUST_MAP)
+THRUST_MAPS = {"kt": 0, "stand": 1, "stand_rpm": 2, "stand_inflow": 3}  # px4.thrust_map -> code (the compiled twin's SC_THRUST_MAP)
 
 
 def density_ratio_at(scenario: Scenario, z_ned: float) -> float:
@@ -122,6 +129,14 @@ class PX4FlightStack:
 
             self.thrust_curve = stand_curve(scenario, gamma, rotor_model or scenario.sim.rotor_model)
             self.kappa = self.thrust_curve.kappa  # pair thrust on the stand / gamma (kT_up + kT_down) Omega^2
+        self.inflow_table = None  # "stand_inflow": the wind-tunnel stand's factor f(lambda_c, mu)
+        self._inflow = np.zeros(0)
+        if prm.thrust_map == "stand_inflow":
+            from slungload.control.thrust_curve import disc_air_speeds, inflow_factor, inflow_omega, inflow_table
+
+            self._inflow_fns = (disc_air_speeds, inflow_factor, inflow_omega)
+            self.inflow_table = inflow_table(scenario, gamma, rotor_model or scenario.sim.rotor_model)
+            self._inflow = self.inflow_table.packed()
         self._alpha_motor = 1.0 - math.exp(-1.0 / (prm.rate_loop_hz * scenario.motor.tau))  # exact ZOH lag
         self._alpha_trim = 1.0 / (prm.rate_loop_hz * prm.thrust_trim_tau)
         if trim_force is None:
@@ -277,8 +292,12 @@ class PX4FlightStack:
                                                   self._int_lim, self._sat_pos, self._sat_neg, dt)
         self._yaw_torque += self._alpha_yaw * (torque[2] - self._yaw_torque)
         torque[2] = self._yaw_torque
-        if self.thrust_map == "stand_rpm" and rotor_speed is not None:
-            self._update_thrust_trim(np.asarray(rotor_speed, dtype=float))
+        inflow = self.thrust_map == "stand_inflow"
+        if inflow:  # the discs' air speeds from the navigation solution (still air)
+            v_ax, v_ed = self._inflow_fns[0](np.asarray(meas.q, dtype=float), np.asarray(meas.v, dtype=float))
+        if (inflow or self.thrust_map == "stand_rpm") and rotor_speed is not None:
+            self._update_thrust_trim(np.asarray(rotor_speed, dtype=float), v_ax if inflow else 0.0,
+                                     v_ed if inflow else 0.0)
         control = np.array([torque[0], torque[1], torque[2], self.collective_thrust + self.thrust_trim])
         u, achieved = self.allocation.allocate(control)
         unallocated = control[:3] - achieved[:3]
@@ -291,15 +310,24 @@ class PX4FlightStack:
         self._thr_cut = achieved[3] < control[3] - _SAT_EPS
         if self.thrust_map == "kt":
             return RotorCommand(omega=self.allocation.omega(u))
+        if inflow:
+            om_max, inflow_omega = self.allocation.omega_max, self._inflow_fns[2]
+            return RotorCommand(omega=np.array([inflow_omega(self._inflow, self.kappa, om_max, float(uj), v_ax, v_ed)
+                                                for uj in u]))
         return RotorCommand(omega=self.thrust_curve.omega_of_output(u))
 
-    def _update_thrust_trim(self, rotor_speed: np.ndarray) -> None:
-        """"stand_rpm": integrate (thrust asked for one motor lag ago - thrust delivered) into the trim."""
+    def _update_thrust_trim(self, rotor_speed: np.ndarray, v_axial: float = 0.0, v_edge: float = 0.0) -> None:
+        """"stand_rpm", "stand_inflow": integrate (thrust asked for one motor lag ago - thrust
+        delivered) into the trim; "stand_inflow" rates the reported speeds with the inflow factor
+        at the discs' air speeds (v_axial climb positive, v_edge [m/s])."""
         om_max, w = self.allocation.omega_max, self.allocation.B_n[3]
         delivered = 0.0  # stand curve at the reported speeds, normalised collective (summed as the twin sums)
         for j in range(w.size):
             r = rotor_speed[j] / om_max
-            delivered += w[j] * (r * r)
+            if self.thrust_map == "stand_inflow":
+                delivered += w[j] * self._inflow_fns[1](self._inflow, v_axial, v_edge, float(rotor_speed[j])) * (r * r)
+            else:
+                delivered += w[j] * (r * r)
         delivered *= self.kappa
         self.delivered_thrust = delivered
         if math.isnan(self._thr_ref):  # first telemetry: nothing asked yet that it should match

@@ -13,11 +13,11 @@ source)            "estimated on board")
 where the delay    ``peers``: on what the  ``uniform``: on every input of the layer, the
 acts (link.mode)   agents send each other  vehicle's own state and the load's included
                    (Sec. 3.1)
-inner loop         ``stand_rpm``: tracks   ``kt``: the kT/kQ control model, uncalibrated
-(px4.thrust_map)   the commanded force     against the blade-element rotors (~1.5 % short
-                   (Assumption 1): thrust  in hover)
-                   stand curve + rotor-
-                   speed trim
+inner loop         ``stand_inflow``:       ``kt``: the kT/kQ control model, uncalibrated
+(px4.thrust_map)   tracks the commanded    against the blade-element rotors (~1.5 % short
+                   force (Assumption 1):   in hover)
+                   stand curve, inflow
+                   table, rotor-speed trim
 rotors             ``bemt``: the paper's   ``quadratic``: the kT/kQ model the stack
 (sim.rotor_model)  blade-element plant     inverts (a plant that Assumption 1 holds in)
 =================  ======================  =============================================
@@ -45,7 +45,7 @@ from slungload.report.runs import RunPlan, RunRecord
 CHOICES: tuple[tuple[str, str, str], ...] = (
     ("sensors.payload_source", "onboard", "link"),
     ("link.mode", "peers", "uniform"),
-    ("px4.thrust_map", "stand_rpm", "kt"),
+    ("px4.thrust_map", "stand_inflow", "kt"),
     ("sim.rotor_model", "bemt", "quadratic"),
 )
 CHOICE_LABELS = {"sensors.payload_source": "load state", "link.mode": "delay on",

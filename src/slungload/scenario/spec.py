@@ -425,12 +425,15 @@ class PX4Params:
     velocity_integrator_init: str = "trim"
     # How the inner loop turns each rotor's commanded thrust into a speed (Assumption 1: the
     # inner loop delivers the commanded force; docs/flight-stack.md, "Thrust map"):
-    # "stand_rpm" (default): the thrust-stand curve of the plant's own rotors (control/thrust_curve.py)
+    # "stand_inflow" (default): "stand_rpm" with the curve scaled by the thrust-per-Omega^2 factor a
+    #   wind-tunnel stand gives at the discs' air speeds (navigation velocity in body axes, still
+    #   air), so the force is delivered in maneuvering flight too;
+    # "stand_rpm": the thrust-stand curve of the plant's own rotors (control/thrust_curve.py)
     #   plus a slow collective trim closed on the rotor speeds the ESCs report, which removes the
-    #   bias that noisy commands through the motor lag leave; "stand": the curve alone;
+    #   bias that noisy commands through the motor lag leave (a hover stand); "stand": the curve alone;
     # "kt": the paper's control model T = gamma kT Omega^2 inverted (Section 3.1), uncalibrated.
-    thrust_map: str = "stand_rpm"
-    thrust_trim_tau: float = 0.5  # [s] time constant of the "stand_rpm" trim (motor lag: 0.05 s)
+    thrust_map: str = "stand_inflow"
+    thrust_trim_tau: float = 0.5  # [s] time constant of the "stand_rpm" / "stand_inflow" trim (motor lag: 0.05 s)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -439,7 +442,7 @@ class PX4Params:
             _num(self, f.name, nonneg=True)
         _choice(self, "hover_thrust_source", {"trim", "param"})
         _choice(self, "velocity_integrator_init", {"trim", "zero"})
-        _choice(self, "thrust_map", {"stand_rpm", "stand", "kt"})
+        _choice(self, "thrust_map", {"stand_inflow", "stand_rpm", "stand", "kt"})
         _num(self, "thrust_trim_tau", positive=True)
         for nm in ("MPC_TILTMAX_AIR",):
             _num(self, nm, positive=True, hi=89.0)

@@ -103,7 +103,8 @@ def run_fast(sc: Scenario, controller=None, rotor_model=None, progress=None) -> 
 def pack_stack(stack: PX4FlightStack) -> tuple[np.ndarray, np.ndarray]:
     """(constants SC_*, state SS_*) of a freshly reset PX4FlightStack, from its own attributes."""
     prm = stack.params
-    c = np.zeros(fb.SC_SIZE)
+    c = np.zeros(fb.SC_SIZE + stack._inflow.size)  # "stand_inflow": its table after the constants
+    c[fb.SC_SIZE:] = stack._inflow
     for off, val in ((fb.SC_KP_POS, stack._kp_pos), (fb.SC_KP_VEL, stack._kp_vel), (fb.SC_KI_VEL, stack._ki_vel),
                      (fb.SC_KD_VEL, stack._kd_vel), (fb.SC_K_ATT, stack._k_att), (fb.SC_RATE_LIM, stack._rate_lim),
                      (fb.SC_KP_RATE, stack._kp_rate), (fb.SC_KI_RATE, stack._ki_rate),

@@ -34,6 +34,7 @@ from numba import njit
 
 from slungload.control import px4
 from slungload.control.allocation import desaturate
+from slungload.control.thrust_curve import disc_air_speeds, inflow_factor, inflow_omega
 from slungload.model.rigidbody import cross, quat_to_rotmat
 from slungload.scenario.spec import G0
 
@@ -415,7 +416,9 @@ SC_XY_VEL_MAX, SC_Z_VEL_UP, SC_Z_VEL_DN, SC_THR_MIN, SC_THR_MAX, SC_THR_XY_MARG 
 SC_DECOUPLE, SC_YAW_WEIGHT = 59, 60
 # thrust map (flightstack.THRUST_MAPS code), kappa, motor-lag and trim gains per call, trim limit
 SC_THRUST_MAP, SC_KAPPA, SC_ALPHA_MOTOR, SC_ALPHA_TRIM, SC_TRIM_LIM, SC_SIZE = 61, 62, 63, 64, 65, 66
-TM_KT, TM_STAND, TM_STAND_RPM = 0, 1, 2  # = flightstack.THRUST_MAPS
+# "stand_inflow": the packed inflow table (thrust_curve.pack_inflow) follows at SC_SIZE, so a
+# stack's constants are SC_SIZE + len(table) long (SC_SIZE for the other maps)
+TM_KT, TM_STAND, TM_STAND_RPM, TM_STAND_INFLOW = 0, 1, 2, 3  # = flightstack.THRUST_MAPS
 # state of one vehicle's stack (biquad delay lines and saturation flags in their own arrays)
 SS_VEL_INT, SS_ACC_F, SS_ACC_F_SET, SS_T_OUTER = 0, 3, 6, 7  # T_OUTER / T_INNER: NaN = no update yet
 SS_THR_SP, SS_ATT_SP, SS_COLLECTIVE, SS_T_INNER = 8, 11, 15, 16
@@ -580,7 +583,7 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, rotor_sp
 
     gyro, dgyro : (2, 3) biquad delay lines; sat_pos, sat_neg : (3,) bool allocator flags;
     mix (n, 4), B_n (4, n) : the stack's Allocation; rotor_speed (n,) : the shaft speeds the
-    ESCs report [rad/s] (read by thrust map "stand_rpm" only).
+    ESCs report [rad/s] (read by thrust maps "stand_rpm", "stand_inflow" only).
     """
     dt = _update_dt(t, s[SS_T_INNER], c[SC_DT_INNER])
     omega = meas[M_W:M_W + 3]
@@ -617,11 +620,19 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, rotor_sp
     thrust_map = int(c[SC_THRUST_MAP])
     om = c[SC_OMEGA_MAX]
     n = omega_out.shape[0]
-    if thrust_map == TM_STAND_RPM:  # PX4FlightStack._update_thrust_trim
+    inflow = thrust_map == TM_STAND_INFLOW
+    v_ax = v_ed = 0.0
+    pk = c[SC_SIZE:]
+    if inflow:  # thrust_curve.disc_air_speeds: navigation velocity = air velocity (still air)
+        v_ax, v_ed = disc_air_speeds(meas[M_Q:M_Q + 4], meas[M_V:M_V + 3])
+    if thrust_map == TM_STAND_RPM or inflow:  # PX4FlightStack._update_thrust_trim
         delivered = 0.0
         for j in range(n):
             r = rotor_speed[j] / om
-            delivered += B_n[3, j] * (r * r)
+            if inflow:
+                delivered += B_n[3, j] * inflow_factor(pk, v_ax, v_ed, rotor_speed[j]) * (r * r)
+            else:
+                delivered += B_n[3, j] * (r * r)
         delivered *= c[SC_KAPPA]
         if math.isnan(s[SS_THR_REF]):
             s[SS_THR_REF] = delivered
@@ -648,6 +659,10 @@ def stack_inner(t, meas, c, s, gyro, dgyro, sat_pos, sat_neg, mix, B_n, rotor_sp
     if thrust_map == TM_KT:
         for j in range(n):
             omega_out[j] = om * math.sqrt(min(max(u[j], 0.0), 1.0))  # Allocation.omega
+    elif inflow:
+        kappa = c[SC_KAPPA]
+        for j in range(n):
+            omega_out[j] = inflow_omega(pk, kappa, om, u[j], v_ax, v_ed)
     else:
         kappa = c[SC_KAPPA]
         for j in range(n):

@@ -46,9 +46,12 @@ from slungload.model.geometry import trim_for
 from slungload.model.atmosphere import isa_density
 from slungload.sim import run
 
-MAPS = ("kt", "stand", "stand_rpm")
+MAPS = ("kt", "stand", "stand_rpm", "stand_inflow")
 LABEL = {"kt": "kt (before: paper's kT map)", "stand": "stand (thrust-stand curve)",
-         "stand_rpm": "stand_rpm (after: curve + rpm trim, default)"}
+         "stand_rpm": "stand_rpm (curve + rpm trim)",
+         "stand_inflow": "stand_inflow (curve x inflow table + rpm trim, default)"}
+MOVE_MAPS = ("kt", "stand_rpm", "stand_inflow")  # maneuvering flight: before (hover stand) / after
+MOVE_CASES = ("tc1", "tc2")  # the CTC on the quintic reference: tc1's 15 m move, tc2's mission
 BOUND = 0.2  # [% of hover thrust] issue 12's bar
 
 
@@ -79,6 +82,37 @@ def tracking(result, t_skip: float, hover_thrust: np.ndarray) -> dict:
 def running_mean(x: np.ndarray, n: int) -> np.ndarray:
     c = np.cumsum(np.insert(x, 0, 0.0))
     return (c[n:] - c[:-n]) / n
+
+
+def move_scenario(case: str, thrust_map: str, rotor_model: str = "bemt"):
+    """The paper's set-up as the CLI flies it (its reading: load on board, 0.04 s on the peers, the
+    paper's noise), CTC, quintic reference; only the inner loop's map (and the rotors) changed."""
+    return load_scenario(case, controller="ctc", **{"reference.kind": "quintic", "px4.thrust_map": thrust_map,
+                                                    "sim.rotor_model": rotor_model})
+
+
+def move_tracking(result, hover_thrust: np.ndarray, t_lp: float = 1.0) -> dict:
+    """Force-tracking error during the move: the along-u error (% of hover thrust), low-passed by a
+    t_lp running mean, over the span where the reference moves (|v_ref| > 1 mm/s; the low-pass
+    window lies inside it), per vehicle: mean and max |.|; and the CTC's t_m."""
+    from slungload.metrics.indicators import compute_indicators
+
+    T, u = result.thrust, result.thrust_cmd
+    un = np.linalg.norm(u, axis=-1)
+    along = 100 * (np.einsum("nvk,nvk->nv", T, u) / un - un) / hover_thrust
+    moving = np.linalg.norm(result.v_ref.reshape(len(result.t), -1)[:, :3], axis=1) > 1e-3
+    n = int(round(t_lp / np.median(np.diff(result.t))))
+    lp = np.stack([running_mean(along[:, i], n) for i in range(along.shape[1])], axis=1)
+    tl = result.t[n - 1:]
+    t0, t1 = (result.t[moving][0], result.t[moving][-1]) if moving.any() else (math.nan, math.nan)
+    m = (tl >= t0 + t_lp) & (tl <= t1)
+    nan2 = np.full(along.shape[1], math.nan)
+    sc = result.scenario
+    cog = (sc.vehicle.mass * result.r_vehicles.sum(axis=1) + sc.payload.mass * result.r_load) / sc.total_mass
+    return {"mean": lp[m].mean(axis=0) if m.any() else nan2, "max": np.abs(lp[m]).max(axis=0) if m.any() else nan2,
+            "span": (t0, t1),
+            "t_m": compute_indicators(result).get("t_m", math.nan), "end": result.end_reason.value,
+            "cog_err": cog[-1] - result.r_ref[-1].reshape(-1)[:3], "t": tl, "lp": lp}
 
 
 def stand_report(sc) -> list[str]:
@@ -150,19 +184,38 @@ def main(argv=None) -> int:
             on, off = res[ctrl, tm, True]["along_pct"][0], res[ctrl, tm, False]["along_pct"][0]
             print(f"  {ctrl:4} {tm:6} noise off {off:+.3f} %, on {on:+.3f} %: noise {on - off:+.3f} %")
 
-    _figure(res, Path(args.out), args.t_skip)
+    print()
+    print("maneuvering flight: CTC, quintic reference, the paper's set-up (delay 0.04 s on the peers, "
+          "paper's noise);")
+    print(f"along-u error low-passed by a 1 s running mean over the move, % of the hover thrust; "
+          f"t_m = first time |[x; z]| of the CoG stays < 0.25 m")
+    print(f"{'case':5} {'rotors':9} {'px4.thrust_map':13} {'move [s]':>12} {'mean v1, v2 [%]':>17} "
+          f"{'max |.| v1, v2 [%]':>19} {'end':>8} {'t_m [s]':>8} {'final CoG - ref [m]':>26}")
+    moves = {}
+    for case in MOVE_CASES:
+        sc_c = move_scenario(case, "kt")
+        hover_c = np.linalg.norm(trim_for(sc_c).u_bar, axis=1)
+        for rm, maps in (("bemt", MOVE_MAPS), ("quadratic", ("stand_inflow",))):
+            for tm in maps:
+                r = moves[case, rm, tm] = move_tracking(run(move_scenario(case, tm, rm)), hover_c)
+                e = r["cog_err"]
+                print(f"{case:5} {rm:9} {tm:13} {r['span'][0]:5.1f}-{r['span'][1]:5.1f} "
+                      f"{r['mean'][0]:+8.3f} {r['mean'][1]:+7.3f} {r['max'][0]:9.3f} {r['max'][1]:8.3f}  "
+                      f"{r['end']:>8} {r['t_m']:8.2f}   [{e[0]:+7.3f} {e[1]:+7.3f} {e[2]:+7.3f}]")
+
+    _figure(res, Path(args.out), args.t_skip, moves)
     print(f"figure: {args.out}")
     return 0
 
 
-def _figure(res, path: Path, t_skip: float) -> None:
+def _figure(res, path: Path, t_skip: float, moves=None) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    fig = Figure(figsize=(10, 10.5), layout="constrained")
     FigureCanvasAgg(fig)
-    a1, a2 = fig.subplots(2, 1, height_ratios=[1.4, 1])
-    colours = {"kt": "tab:red", "stand": "tab:orange", "stand_rpm": "tab:green"}
+    a1, a2, a3 = fig.subplots(3, 1, height_ratios=[1.4, 1, 1.2])
+    colours = {"kt": "tab:red", "stand": "tab:orange", "stand_rpm": "tab:green", "stand_inflow": "tab:blue"}
     for tm in MAPS:
         r = res["ctc", tm, True]
         n = int(round(1.0 / np.median(np.diff(r["t"]))))  # 1 s running mean
@@ -186,6 +239,17 @@ def _figure(res, path: Path, t_skip: float) -> None:
     a2.set_ylabel("mean error [% of hover]")
     a2.set_ylim(min(-2.2, a2.get_ylim()[0]), 0.5)
     a2.legend(fontsize=8)
+    for tm in MOVE_MAPS if moves else ():
+        r = moves["tc1", "bemt", tm]
+        a3.plot(r["t"], r["lp"][:, 0], color=colours[tm], label=f"{LABEL[tm]}, t_m = {r['t_m']:.1f} s")
+    a3.axhspan(-BOUND, BOUND, color="0.85", zorder=0)
+    a3.axhline(0.0, color="k", lw=0.6)
+    a3.set_xlim(0.0, 30.0)
+    a3.set_ylim(-2.0, 1.0)
+    a3.set_xlabel("t [s]")
+    a3.set_ylabel("along u [% of hover], 1 s mean")
+    a3.set_title("tc1 CTC, quintic move (5-15 s), paper's set-up, vehicle 1")
+    a3.legend(loc="lower right", fontsize=8)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 

@@ -292,7 +292,7 @@ def _inflow_table(ro: RotorParams, omega_max: float, density_ratio: float, rotor
                        omega_ref=omega_ref)
 
 
-INFLOW_ITER = 2  # fixed-point steps of Omega = Omega_max sqrt(u / (kappa f(V / (Omega R))))
+INFLOW_ITER = 4  # fixed-point steps of Omega = Omega_max sqrt(u / (kappa f(V / (Omega R))))
 
 
 @njit(cache=True)
@@ -317,7 +317,9 @@ def inflow_omega(pk, kappa, omega_max, u, v_axial_climb, v_edge):
 
     Solves ``u = kappa f(lambda_c, mu) (Omega / Omega_max)^2`` (f from the inflow table, its
     advance ratios at Omega itself) by INFLOW_ITER fixed-point steps from the hover curve's
-    speed; f changes by ~1e-4 per % of Omega, so two steps leave ~1e-8. At most Omega_max.
+    speed. Each step contracts the error by |d ln f / d ln Omega| / 2: ~0.01 in the paper's moves
+    (< 2 m/s), 0.06 at 1.5 m/s descent with 4 m/s edgewise, where four steps leave ~1e-6 of the
+    thrust (two would leave 4e-4). At most Omega_max.
     """
     uc = min(max(u, 0.0), 1.0)
     om = min(omega_max * math.sqrt(uc / kappa), omega_max)

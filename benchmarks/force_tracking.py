@@ -21,6 +21,13 @@ load", with the load's real dynamics rather than a constant force. Both the CTC 
 Assumption 1 is about) and the VC (a position hold that stays exactly on station) command the
 force; the inner loop does not know which.
 
+Maneuvering flight (the second table): the CTC on the quintic reference in the paper's set-up as
+``slungload run tc1|tc2 --controller ctc --reference quintic`` flies it (load on board, 0.04 s on
+the peers, the paper's noise), for the maps kt, stand_rpm (the hover stand) and stand_inflow
+(the wind-tunnel table), plus stand_inflow on quadratic rotors (where every map is exact): the
+along-u error low-passed by a 1 s running mean over the span where the reference moves, mean
+and max |.| per vehicle (% of the hover thrust), the run's end, t_m and the final CoG error.
+
 Decomposition printed below the table:
 
 - the thrust stand (control/thrust_curve.py): the plant's rotors against the kT model at the

@@ -19,12 +19,16 @@ from slungload.report import runplots as RP
 
 @pytest.fixture(scope="module")
 def short_run():
-    """A 2 s hi-fi TC1 flight whose quintic move (1.5 s) swings the load."""
+    """A 2 s hi-fi TC1 flight whose quintic move (from t = 0, over 1.5 s) swings the load.
+
+    (It used to start at the scenario's t = 5 s, after the run: the load then moved only
+    because the uncalibrated kT inner loop let the formation sink.)"""
     from slungload import load_scenario
     from slungload.sim import run
 
     sc = load_scenario("tc1", model="hifi", controller="vc",
-                       **{"sim.t_final": 2.0, "reference.kind": "quintic", "reference.duration": 1.5})
+                       **{"sim.t_final": 2.0, "reference.kind": "quintic", "reference.duration": 1.5,
+                          "reference.t_start": 0.0})
     return run(sc)
 
 

@@ -79,7 +79,7 @@ from slungload.scenario.spec import G0, Scenario, ScenarioError
 
 _SAT_EPS = 1e-6  # normalised torque below which an axis counts as fully allocated
 THRUST_TRIM_LIMIT = 0.02  # |trim| of "stand_rpm" [normalised thrust] (6 % of the tc1 hover thrust)
-THRUST_MAPS = {"kt": 0, "stand": 1, "stand_rpm": 2, "stand_inflow": 3}  # px4.thrust_map -> code (the compiled twin's SC_THRUST_MAP)
+THRUST_MAPS = {"kt": 0, "stand": 1, "stand_rpm": 2, "stand_inflow": 3}  # px4.thrust_map -> the twin's SC_THRUST_MAP
 
 
 def density_ratio_at(scenario: Scenario, z_ned: float) -> float:

@@ -113,7 +113,7 @@ def fly(stack, plant, x, t_end, setpoint_at=None, attitude_at=None):
 
 # The test double's rotors ARE the paper's kT model, so the stack inverts them exactly with
 # px4.thrust_map = "kt" (a thrust stand on the test double would measure kT, kappa = 1:
-# tests/test_thrust_curve.py); the default "stand_rpm" is calibrated on the BEMT plant.
+# tests/test_thrust_curve.py); the default "stand_inflow" is calibrated on the BEMT plant.
 TEST_DOUBLE = {"px4.thrust_map": "kt"}
 
 

@@ -37,8 +37,8 @@ def test_ctc_holds_the_trim_only_without_bias_and_delay():
 
 
 def test_ctc_holds_the_trim_with_bemt_rotors_when_the_inner_loop_delivers_its_force():
-    """Assumption 1 met (default px4.thrust_map = "stand_rpm": the thrust-stand curve of the
-    plant's own rotors and the rotor-speed trim): the same BEMT hold, with the paper's noise,
+    """Assumption 1 met (default px4.thrust_map = "stand_inflow": the thrust-stand curve of the
+    plant's own rotors, its inflow table and the rotor-speed trim): the same BEMT hold, with the paper's noise,
     no longer sinks; what moves the CoG is the noise, not a force bias."""
     res = run(load_scenario("tc1", **{**HOLD, "sim.t_final": 20.0}))
     assert res.end_reason is EndReason.TIME_UP

@@ -106,7 +106,7 @@ class PX4FlightStack:
         initial hover; default Lemma 1's ``u_bar[vehicle_index]``. Sets the hover thrust and the
         initial integrator (see the module docstring). A lone vehicle: ``(0, 0, -m g)``.
     rotor_model : str, optional  'bemt' or 'quadratic': the plant rotors the thrust stand measures
-        (``px4.thrust_map`` "stand", "stand_rpm"); default ``sim.rotor_model``
+        (``px4.thrust_map`` "stand", "stand_rpm", "stand_inflow"); default ``sim.rotor_model``
     """
 
     def __init__(self, scenario: Scenario, vehicle_index: int = 0, *, density_ratio: float | None = None,

@@ -33,7 +33,7 @@ from slungload.sim.result import EndReason
 
 REFERENCE_KINDS = ("step", "quintic", "px4")
 MODELS = ("hifi", "pointmass")
-SERIES_RATE_HZ = 50.0  # default rate of the stored series [Hz]; None keeps every recorded sample
+SERIES_RATE_HZ = 25.0  # default rate of the stored series [Hz] (above twice the cable modes, 4-7 Hz); None: every sample
 
 # variant key -> (controller, K_z scale)
 VARIANTS = {

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+from pathlib import Path
 import re
 import struct
 
@@ -232,3 +233,22 @@ def test_bar_verdict_follows_the_cuts_and_t_m():
     recs = {"vc": vc, "sdc": _record("sdc", t_m=float("nan"), I_zeta=30.0, zeta_av=1.0, zeta_max=2.0)}
     (row,) = beyond_rows(lambda tc, v, ref: recs.get(v), ["tc1"], ["quintic"])
     assert row.verdict == "n/a (SDC: t_m not reached)"
+
+
+def test_every_output_is_renamed_into_place(quick, monkeypatch, tmp_path):
+    # issue 13: every output goes to a temporary name and is renamed; none is left behind ...
+    out, _, _ = quick
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    # ... and a write that fails leaves neither a half-written file nor its temporary
+    from slungload.report import figures as F
+
+    fig = F.swing_figure({}, "empty", "")
+
+    def boom(self, fname, *a, **k):
+        Path(fname).write_bytes(b"\x89PNG half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(type(fig), "savefig", boom)
+    with pytest.raises(OSError):
+        F.save_png(fig, tmp_path / "f.png")
+    assert list(tmp_path.iterdir()) == []

@@ -188,7 +188,10 @@ def ground_track_figure(runs: Mapping[str, object], title: str, subtitle: str | 
 
 def save_png(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as PNG (no matplotlib URL in the metadata) and return the path."""
+    from slungload.fsio import atomic_path
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", dpi=DPI, metadata={"Software": "slungload"})
+    with atomic_path(path) as tmp:  # a killed run never leaves a half-written figure
+        fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": "slungload"})
     return path

@@ -221,7 +221,9 @@ def _summary_html(tables) -> str:
 
 def write_report(report, path: str | Path) -> Path:
     """Render ``report`` and write it to ``path`` (UTF-8)."""
+    from slungload.fsio import atomic_write_text
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(render_report(report), encoding="utf-8")
+    atomic_write_text(path, render_report(report))
     return path

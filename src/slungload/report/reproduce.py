@@ -402,6 +402,16 @@ def _write(path: Path, text: str, files: list) -> None:
     files.append(path)
 
 
+def _write_csv(path: Path, df, files: list) -> None:
+    """``df`` as CSV (no index) under a temporary name, renamed into place."""
+    from slungload.fsio import atomic_path
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, index=False)
+    files.append(path)
+
+
 def _runs_dataframe(records: Sequence[RunRecord]):
     import pandas as pd
 
@@ -475,33 +485,26 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
             t = T.compare_table(paper, recs, ref, settings["model"])
             report.tables.append(t)
             _write(out / "tables" / f"table{number}_{ref}.md", t.to_markdown(), files)
-            path = out / "tables" / f"table{number}_{ref}.csv"
-            t.to_dataframe().to_csv(path, index=False)
-            files.append(path)
+            _write_csv(out / "tables" / f"table{number}_{ref}.csv", t.to_dataframe(), files)
     beyond = beyond_rows(report.record, list(TEST_CASE_VARIANTS), settings["references"])
     if any(r.plan.variant in BEYOND_VARIANTS for r in report.records) and beyond:
         import pandas as pd
 
         _write(out / "tables" / "sdc_vs_vc.md", beyond_markdown(beyond, settings["model"]), files)
-        pd.DataFrame([b.as_dict() for b in beyond]).to_csv(out / "tables" / "sdc_vs_vc.csv", index=False)
-        files.append(out / "tables" / "sdc_vs_vc.csv")
+        _write_csv(out / "tables" / "sdc_vs_vc.csv", pd.DataFrame([b.as_dict() for b in beyond]), files)
         report.extra_sections.append(("beyond", "Beyond the paper: the swing-damping controller (SDC) against the VC",
                                       beyond_html(beyond)))
     report.checkpoints = T.checkpoint_rows(load_scenario("tc1"), load_scenario("tc2"))
     _write(out / "tables" / "checkpoints.md", T.checkpoint_markdown(report.checkpoints), files)
-    T.checkpoint_dataframe(report.checkpoints).to_csv(out / "tables" / "checkpoints.csv", index=False)
-    files.append(out / "tables" / "checkpoints.csv")
+    _write_csv(out / "tables" / "checkpoints.csv", T.checkpoint_dataframe(report.checkpoints), files)
     _write(out / "tables" / "paper_self_check.md", T.self_check_markdown(), files)
-    T.self_check_dataframe().to_csv(out / "tables" / "paper_self_check.csv", index=False)
-    files.append(out / "tables" / "paper_self_check.csv")
+    _write_csv(out / "tables" / "paper_self_check.csv", T.self_check_dataframe(), files)
 
     run_lines = ["## Runs", ""] + [f"- {r.statement()}" for r in report.records] + [""]
     _write(out / "summary.md", "# slungload reproduction\n\n" + "\n".join(run_lines) + "\n"
            + T.summary_markdown(report.tables), files)
-    T.summary_dataframe(report.tables).to_csv(out / "summary.csv", index=False)
-    files.append(out / "summary.csv")
-    _runs_dataframe(report.records).to_csv(out / "runs.csv", index=False)
-    files.append(out / "runs.csv")
+    _write_csv(out / "summary.csv", T.summary_dataframe(report.tables), files)
+    _write_csv(out / "runs.csv", _runs_dataframe(report.records), files)
     _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
 
     report.figures = make_figures(report, out / "figures")
@@ -512,16 +515,14 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     if report.record("tc1", "ctc", settings["references"][0]) is not None:
         heads = R.headline_rows(report.record, settings["references"])
         _write(out / "tables" / "headline_claim.md", R.headline_markdown(heads), files)
-        pd.DataFrame([h.as_dict() for h in heads]).to_csv(out / "tables" / "headline_claim.csv", index=False)
-        files.append(out / "tables" / "headline_claim.csv")
+        _write_csv(out / "tables" / "headline_claim.csv", pd.DataFrame([h.as_dict() for h in heads]), files)
         report.headline = heads
         report.extra_sections.append(("headline", "The paper's headline claim, checked on the same runs",
                                       R.headline_html(heads)))
     if readings_records:
         rows = R.readings_rows(readings_records)
         _write(out / "tables" / "readings.md", R.readings_markdown(rows), files)
-        pd.DataFrame([r.as_dict() for r in rows]).to_csv(out / "tables" / "readings.csv", index=False)
-        files.append(out / "tables" / "readings.csv")
+        _write_csv(out / "tables" / "readings.csv", pd.DataFrame([r.as_dict() for r in rows]), files)
         report.readings = rows
         report.extra_sections.append(("readings", "How the verdict depends on the reading of the paper",
                                       R.readings_html(rows)))
@@ -532,8 +533,7 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
         lad = (plan.test_case, plan.controller, plan.reference)
         rows = ladder_rows(ladder_records)
         _write(out / "tables" / "ctc_ladder.md", ladder_markdown(rows, *lad), files)
-        pd.DataFrame([r.as_dict() for r in rows]).to_csv(out / "tables" / "ctc_ladder.csv", index=False)
-        files.append(out / "tables" / "ctc_ladder.csv")
+        _write_csv(out / "tables" / "ctc_ladder.csv", pd.DataFrame([r.as_dict() for r in rows]), files)
         report.extra_sections.append(("ladder", "The CTC from the design model to the paper's set-up and past it: "
                                       "a realism ladder", ladder_html(rows, *lad)))
     if html:

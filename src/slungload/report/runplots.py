@@ -36,6 +36,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from slungload.fsio import atomic_path
 from slungload.metrics.indicators import RAD2DEG, swing_angle, swing_rate
 from slungload.sim.result import EndReason
 
@@ -839,6 +840,7 @@ def plot_run(run, out_dir: str | Path, prefix: str | None = None, which=None) ->
     paths = []
     for name, fig in run_figures(run, which).items():
         p = out / f"{prefix}_{name}.png"
-        fig.savefig(p, format="png", dpi=DPI, metadata={"Software": "slungload"})
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": "slungload"})
         paths.append(p)
     return paths

@@ -327,11 +327,15 @@ def _write_series(result, stem: Path, write_csv: bool, rate_hz: float | None = S
     stem.parent.mkdir(parents=True, exist_ok=True)
     df = thin_series(series_frame(result), rate_hz)
     files = []
+    from slungload.fsio import atomic_path
+
     path = stem.parent / f"{stem.name}.parquet"  # not with_suffix: run names contain dots (0.8kz)
-    df.to_parquet(path, compression="zstd")
+    with atomic_path(path) as tmp:  # temporary name, renamed: never a half-written series
+        df.to_parquet(tmp, compression="zstd")
     files.append(str(path))
     if write_csv:
         path = stem.parent / f"{stem.name}.csv"
-        df.to_csv(path, float_format="%.9g")
+        with atomic_path(path) as tmp:
+            df.to_csv(tmp, float_format="%.9g")
         files.append(str(path))
     return tuple(files)

@@ -178,6 +178,12 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:
         pass
     try:
+        from slungload.report.frontier import add_frontier_parser
+
+        add_frontier_parser(sub)
+    except ImportError:
+        pass
+    try:
         from slungload.campaign import add_campaign_parser
 
         add_campaign_parser(sub)

@@ -8,7 +8,8 @@ cable force from link-delayed positions destabilises the loop, and there is no i
 Per vehicle i, from its own view (own state fresh, the load's state over the link), with the
 formation frame F = [n, b, e_z] (n normal to the trim cable plane: the swing direction)::
 
-    governor  (r_s, v_s, a_s, j_s): the reference, kept inside acceleration, speed and jerk budgets
+    reference (r_s, v_s, a_s): the reference sample as given (any kind; the SDC never reshapes it),
+              j_s = (a_s(t) - a_s(t - dt))/dt its jerk over the last controller period
     lead      ℓ = λ (h/g) n·a_s,  ℓ̇ = λ (h/g) n·j_s    the load trails its suspension by ℓ at a_s
     slot      δ_i = r_s + d̄_i + ℓ n - r_i,   ε_i = v_s + ℓ̇ n - v_i
     swing     s_i = n·(r_l - r_i - c̄_i) + ℓ,  ṡ_i = n·(v_l - v_i) + ℓ̇
@@ -30,10 +31,12 @@ suspension with the swing too, so k_s itself may be negative when that term is s
 K_p places the swing and CoG poles together (exact pole placement,
 ``slungload.control.tuning.place_sdc_gains``); the integral removes the thrust bias of the real
 rotors and, with K_p, a slow force (turbulence); the lead places the suspension points where the
-pendulum needs them for the load to follow the governor (the load is the flat output:
-x_p = x_l + (h/g) ẍ_l along n); the governor bounds the acceleration across the cable plane,
-and the swing angle with it: a load accelerating at a hangs at atan(a/g) from the vertical
-whatever the controller does. The load's state arrives ``link.delay`` late; it is predicted
+pendulum needs them for the load to follow the reference (the load is the flat output:
+x_p = x_l + (h/g) ẍ_l along n). How fast the reference accelerates across the cable plane is
+the reference's business, not the controller's: a load accelerating at a hangs at atan(a/g)
+from the vertical whatever the controller does. The reference governor below (which this law
+once applied to every reference it was given) is a reference generator now,
+``reference.kind = "sdc-governor"`` (control/shaping.py), that any controller can fly. The load's state arrives ``link.delay`` late; it is predicted
 forward with its velocity.
 """
 from __future__ import annotations
@@ -391,20 +394,33 @@ def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_
 
 
 @njit(cache=True, inline="always")
+def _reference_into(state, ref, dt, out):
+    """(r_s, v_s, a_s, j_s) of the reference rows ref (3, 3) = r_r, v_r, a_r into ``out`` (12,):
+    the sample itself and j_s = (a_r - a_prev)/dt, a_prev kept in state[6:9] (updated)."""
+    for k in range(3):
+        out[k] = ref[0, k]
+        out[3 + k] = ref[1, k]
+        out[6 + k] = ref[2, k]
+        out[9 + k] = (ref[2, k] - state[6 + k]) / dt
+        state[6 + k] = ref[2, k]
+
+
+@njit(cache=True, inline="always")
 def sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s):
-    """:func:`sdc_update_kernel` without allocation: writes u (2, 3) [N] and the governor's
-    (r_s, v_s, a_s, j_s) ref_s (12,) into the caller's arrays."""
-    _governor_into(gov, ref, dt, c, ref_s)
+    """:func:`sdc_update_kernel` without allocation: writes u (2, 3) [N] and the reference as
+    the law uses it, (r_s, v_s, a_s, j_s) ref_s (12,), into the caller's arrays."""
+    _reference_into(gov, ref, dt, ref_s)
     _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, dt, taus[0], taus[1], c, u)
 
 
 @njit(cache=True)
 def sdc_update_kernel(gov, ref, dt, views, iota, taus, c):
-    """One 100 Hz update: the governor step, then both vehicles' u (2, 3) [N].
+    """One 100 Hz update: the reference's jerk over the period, then both vehicles' u (2, 3) [N].
 
     ref (3, 3): the reference's r, v, a; views (4, 2, 3): per vehicle view, its own r and v and
-    the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` and
-    ``iota`` advance in place. Returns (u, ref_s). :func:`sdc_update_into` is the same update
+    the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` (10,)
+    keeps the last a_r in gov[6:9] (the rest is unused since the governor became a reference
+    kind) and ``iota`` advance in place. Returns (u, ref_s). :func:`sdc_update_into` is the same update
     into caller-provided arrays.
     """
     u = np.empty((2, 3))
@@ -418,8 +434,8 @@ class SwingDampingController:
     """The SDC as a 100 Hz cooperative layer: ``update(t, views, ref) -> [ThrustSetpoint] * 2``.
 
     Vehicle i uses its own state and the load's from its own view (the other vehicle's state is
-    not needed). The governor depends on the reference only, so both vehicles would run
-    identical copies; it is run once.
+    not needed). It flies the reference it is given; to fly the governed reference it used to
+    make for itself, name it: ``reference.kind = "sdc-governor"`` (control/shaping.py).
 
     Parameters
     ----------
@@ -443,11 +459,11 @@ class SwingDampingController:
         self.reset()
 
     def reset(self) -> None:
-        """Integrals to zero; the governor starts on the first reference sample."""
+        """Integrals to zero; the jerk estimate starts from the first reference sample."""
         self.iota = np.zeros((2, 3))  # integral terms [m/s^2]
-        self.gov = np.zeros(10)  # governor state (r_s, v_s, a_s, in sync)
+        self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None
-        self.ref_s = np.zeros(12)  # what the governor gave at the last update (written in place)
+        self.ref_s = np.zeros(12)  # (r, v, a, j) the law used at the last update (written in place)
         self.alpha = np.zeros((2, 3))  # recorded by the loops; the SDC has no α
         self._ref = np.zeros((3, 3))  # r_r, v_r, a_r
         self._views = np.zeros((4, 2, 3))  # per vehicle: own r, own v, load r, load v
@@ -459,7 +475,7 @@ class SwingDampingController:
         rb[0], rb[1], rb[2] = ref.r, ref.v, ref.a
         if self._t_prev is None:
             dt = self.dt_nominal
-            self.gov[0:3], self.gov[3:6], self.gov[9] = rb[0], rb[1], 1.0  # on the reference, in sync
+            self.gov[0:3], self.gov[3:6], self.gov[6:9], self.gov[9] = rb[0], rb[1], rb[2], 1.0  # j_s = 0 first
         else:
             dt = float(t - self._t_prev)
             if not dt > 0.0:

@@ -10,6 +10,11 @@ r_r + d̄_i (Section 3.3.2). Kinds (``ReferenceSpec.kind``):
   the profile PX4's auto mode flies between two stops: speed <= MPC_XY_CRUISE, acceleration
   <= MPC_ACC_HOR, jerk <= MPC_JERK_AUTO.
 
+- ``'sdc-governor'``, ``'swing-limited'``: shaped references (slungload.control.shaping),
+  computed once per segment before the flight and flown as a :class:`TabulatedSegment` (r, v, a
+  sampled at the controller period, quintic Hermite between samples), the one generic kind
+  both engines interpolate. Any controller flies them; none changes its reference.
+
 With ``ReferenceSpec.waypoints`` non-empty the reference is a mission (Section 3.3.2, Table 4):
 it starts on waypoint 0 and, each time the active waypoint is reached, flies the chosen
 profile (step: a jump) from it to the next one. A waypoint is reached when the tracked point
@@ -225,6 +230,92 @@ class SCurveSegment(_Segment):
         return self.p0 + u * float(s), u * float(v), u * float(a)
 
 
+def hermite5(tau, h, y0, d0, dd0, y1, d1, dd1):
+    """Quintic Hermite interpolant on one table interval and its first two derivatives.
+
+    The unique quintic y(τ) on τ in [0, 1] (time t = t_k + τ h) with y, ẏ, ÿ equal to
+    (y0, d0, dd0) at τ = 0 and (y1, d1, dd1) at τ = 1. Between samples of r, v, a it gives
+    r, ṙ, r̈ with ṙ, r̈ the exact derivatives of r (C² across samples) and, at τ = 0 or 1, the
+    sample itself.
+
+    Returns
+    -------
+    y, dy/dt, d²y/dt²
+    """
+    t2 = tau * tau
+    t3 = t2 * tau
+    t4 = t3 * tau
+    t5 = t4 * tau
+    h0 = 1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5
+    h1 = tau - 6.0 * t3 + 8.0 * t4 - 3.0 * t5
+    h2 = 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
+    h3 = 0.5 * (t3 - 2.0 * t4 + t5)
+    h4 = -4.0 * t3 + 7.0 * t4 - 3.0 * t5
+    h5 = 10.0 * t3 - 15.0 * t4 + 6.0 * t5
+    # first derivatives with respect to τ
+    g0 = -30.0 * t2 + 60.0 * t3 - 30.0 * t4
+    g1 = 1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4
+    g2 = 0.5 * (2.0 * tau - 9.0 * t2 + 12.0 * t3 - 5.0 * t4)
+    g3 = 0.5 * (3.0 * t2 - 8.0 * t3 + 5.0 * t4)
+    g4 = -12.0 * t2 + 28.0 * t3 - 15.0 * t4
+    g5 = 30.0 * t2 - 60.0 * t3 + 30.0 * t4
+    # second derivatives with respect to τ
+    k0 = -60.0 * tau + 180.0 * t2 - 120.0 * t3
+    k1 = -36.0 * tau + 96.0 * t2 - 60.0 * t3
+    k2 = 0.5 * (2.0 - 18.0 * tau + 36.0 * t2 - 20.0 * t3)
+    k3 = 0.5 * (6.0 * tau - 24.0 * t2 + 20.0 * t3)
+    k4 = -24.0 * tau + 84.0 * t2 - 60.0 * t3
+    k5 = 60.0 * tau - 180.0 * t2 + 120.0 * t3
+    hd0, hd1, hdd0, hdd1 = h * d0, h * d1, h * h * dd0, h * h * dd1
+    y = h0 * y0 + h1 * hd0 + h2 * hdd0 + h3 * hdd1 + h4 * hd1 + h5 * y1
+    dy = (g0 * y0 + g1 * hd0 + g2 * hdd0 + g3 * hdd1 + g4 * hd1 + g5 * y1) / h
+    ddy = (k0 * y0 + k1 * hd0 + k2 * hdd0 + k3 * hdd1 + k4 * hd1 + k5 * y1) / (h * h)
+    return y, dy, ddy
+
+
+class TabulatedSegment(_Segment):
+    """A move sampled on a uniform grid: (r, v, a) at t0 + k h, k = 0 .. n-1, interpolated
+    by :func:`hermite5` between samples; at rest on p0 before t0 and on p1 from the last sample on.
+
+    The one generic kind the shaped references (slungload.control.shaping) produce, once per
+    segment before the flight; the compiled engine interpolates the same table the same way
+    (``fast_blocks.segment_evaluate``, ``SEG_TABLE``).
+
+    Parameters
+    ----------
+    p0, p1 : (3,)  [m]  rest positions before and after; the table should start on p0 and end on p1
+    t0 : float  [s]  start
+    h : float  [s]  sample spacing, > 0
+    table : ndarray, shape (n, 9)  rows [r (3), v (3), a (3)], n >= 2
+    """
+
+    def __init__(self, p0, p1, t0, h: float, table):
+        super().__init__(p0, p1, t0)
+        table = np.ascontiguousarray(table, dtype=float)
+        if table.ndim != 2 or table.shape[1] != 9 or table.shape[0] < 2 or not np.all(np.isfinite(table)):
+            raise ValueError(f"table of shape {table.shape}: expected finite rows [r, v, a] (n >= 2, 9)")
+        if not (math.isfinite(h) and h > 0):
+            raise ValueError(f"h = {h!r}: expected a positive sample spacing [s]")
+        self.h = float(h)
+        self.table = table
+        self.table.setflags(write=False)
+        self.duration = self.h * (table.shape[0] - 1)
+        self.t_end = self.t0 + self.duration
+
+    def evaluate(self, t):
+        if t < self.t0:
+            return self.p0.copy(), np.zeros(3), np.zeros(3)
+        if t >= self.t_end:
+            return self.p1.copy(), np.zeros(3), np.zeros(3)
+        x = (t - self.t0) / self.h
+        n = self.table.shape[0]
+        k = min(max(int(math.floor(x)), 0), n - 2)
+        tau = x - k
+        a, b = self.table[k], self.table[k + 1]
+        r, v, acc = hermite5(tau, self.h, a[0:3], a[3:6], a[6:9], b[0:3], b[3:6], b[6:9])
+        return r, v, acc
+
+
 def px4_segment_limits(p0, p1, px4: PX4Params) -> tuple[float, float, float]:
     """Speed, acceleration and jerk limits along the straight segment p0 -> p1.
 
@@ -317,7 +408,7 @@ class Reference:
     only possible once the reference has arrived).
     """
 
-    def __init__(self, spec: ReferenceSpec, cog0, d_bar, px4: PX4Params):
+    def __init__(self, spec: ReferenceSpec, cog0, d_bar, px4: PX4Params, shaper=None):
         cog0 = np.array(cog0, dtype=float)
         d_bar = np.array(d_bar, dtype=float)
         if cog0.shape != (3,) or not np.all(np.isfinite(cog0)):
@@ -329,7 +420,11 @@ class Reference:
         self.cog0 = cog0
         self.d_bar = d_bar
         self.waypoints = np.array(spec.waypoints, dtype=float).reshape(-1, 3)
-        if self.mission and spec.kind == "px4":
+        if spec.kind in SHAPED_KINDS and shaper is None:
+            raise ScenarioError("reference.kind", spec.kind,
+                                "a shaped reference needs its scenario: build it with make_reference(..., scenario=sc)")
+        self.shaper = shaper  # tabulates the shaped kinds' segments (control.shaping.Shaper)
+        if self.mission and (spec.kind == "px4" or (spec.kind == "sdc-governor" and spec.base == "px4")):
             for p0, p1 in zip(self.waypoints[:-1], self.waypoints[1:]):
                 px4_segment_limits(p0, p1, px4)  # refuse bad limits now, not mid-flight
         self._hold = HoldRule(spec.waypoint_hold)
@@ -355,11 +450,10 @@ class Reference:
 
     def _make_segment(self, p0, p1, t0) -> _Segment:
         kind = self.spec.kind
-        if kind == "step":
-            return StepSegment(p0, p1, t0)
-        if kind == "quintic":
-            return QuinticSegment(p0, p1, t0, self.spec.duration)
-        return SCurveSegment(p0, p1, t0, *px4_segment_limits(p0, p1, self.px4))
+        if kind in SHAPED_KINDS:
+            h, table = self.shaper.tabulate(p0, p1)
+            return TabulatedSegment(p0, p1, t0, h, table)
+        return base_segment(kind, p0, p1, t0, self.spec.duration, self.px4)
 
     def sample(self, t: float, r_vehicles, r_cog, dt: float) -> ReferenceSample:
         """Reference at time t, after applying the waypoint rule to this step's positions.
@@ -405,7 +499,22 @@ class Reference:
         self._segment = self._make_segment(wp, self.waypoints[self._index], t)
 
 
-def make_reference(spec: ReferenceSpec, cog0, d_bar, px4: PX4Params) -> Reference:
+def base_segment(kind: str, p0, p1, t0: float, duration: float, px4: PX4Params) -> _Segment:
+    """The closed-form segment of a 'step', 'quintic' or 'px4' move from p0 to p1 at t0."""
+    if kind == "step":
+        return StepSegment(p0, p1, t0)
+    if kind == "quintic":
+        return QuinticSegment(p0, p1, t0, duration)
+    if kind == "px4":
+        return SCurveSegment(p0, p1, t0, *px4_segment_limits(p0, p1, px4))
+    raise ValueError(f"kind = {kind!r}: not a closed-form profile (step, quintic, px4)")
+
+
+# reference kinds tabulated once per segment by slungload.control.shaping before the flight
+SHAPED_KINDS = ("sdc-governor", "swing-limited")
+
+
+def make_reference(spec: ReferenceSpec, cog0, d_bar, px4: PX4Params, scenario=None) -> Reference:
     """Reference generator for a scenario.
 
     Parameters
@@ -414,9 +523,16 @@ def make_reference(spec: ReferenceSpec, cog0, d_bar, px4: PX4Params) -> Referenc
     cog0 : ndarray, shape (3,)  [m]  formation CoG at t = 0 (start of a single move)
     d_bar : ndarray, shape (nv, 3)  [m]  Lemma 1 offsets d̄_i (Agent 1's slot for waypoints)
     px4 : PX4Params  limits of the 'px4' profile
+    scenario : Scenario, optional  needed by the shaped kinds (``SHAPED_KINDS``): the trim's
+        cable plane and pendulum depth, the governor's budgets, the controller period
 
     Returns
     -------
     Reference
     """
-    return Reference(spec, cog0, d_bar, px4)
+    shaper = None
+    if spec.kind in SHAPED_KINDS and scenario is not None:
+        from slungload.control.shaping import Shaper
+
+        shaper = Shaper.for_scenario(scenario, spec, px4)
+    return Reference(spec, cog0, d_bar, px4, shaper)

@@ -537,13 +537,22 @@ class ReferenceSpec:
 
     kind: 'step' (r_r jumps to the target at t_start), 'quintic' (minimum-jerk point-to-point
     of fixed duration), 'px4' (PX4 jerk-limited auto-mode profile: MPC_XY_CRUISE,
-    MPC_ACC_HOR, MPC_JERK_AUTO). ``waypoints`` empty: single move by ``offset`` from the
+    MPC_ACC_HOR, MPC_JERK_AUTO); two shaped kinds, tabulated once per segment before the
+    flight (slungload.control.shaping): 'sdc-governor' (the ``base`` profile passed through
+    the SDC's reference governor, budgets ``sdc.acc_max``, ``vel_max``, ``jerk_max``,
+    ``gov_k_p``, ``gov_k_v``: what ``controller = "sdc"`` flew before the reference layer
+    was separated) and 'swing-limited' (the load's own motion planned with its swing within
+    ``zeta_max_deg``, the reference point leading it by the pendulum's (h/g) a).
+    ``waypoints`` empty: single move by ``offset`` from the
     initial CoG at ``t_start``. Non-empty: sequence of waypoints (for Agent 1's slot rule):
     the reference starts on waypoint 0, the hold on it may begin at ``t_start``, and each
     segment flies the ``kind`` profile from rest to rest (slungload.control.reference).
     """
 
     kind: str = "step"
+    base: str = "step"  # the profile the 'sdc-governor' kind shapes: step | quintic | px4
+    zeta_max_deg: float = 2.0  # 'swing-limited': bound on the load's swing across the cable plane [deg]
+    pendulum_lead: bool = True  # 'swing-limited': the reference point leads the load by (h/g) a (False: the load's path)
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -553,7 +562,11 @@ class ReferenceSpec:
     waypoint_target: str = "agent1"  # which point must reach WP: 'agent1' (paper) or 'cog'
 
     def __post_init__(self):
-        _choice(self, "kind", {"step", "quintic", "px4"})
+        _choice(self, "kind", {"step", "quintic", "px4", "sdc-governor", "swing-limited"})
+        _choice(self, "base", {"step", "quintic", "px4"})
+        _num(self, "zeta_max_deg", positive=True, hi=30.0)
+        if not isinstance(self.pendulum_lead, (bool, np.bool_)):
+            raise ScenarioError("reference.pendulum_lead", self.pendulum_lead, "expected true or false")
         _num(self, "t_start", nonneg=True)
         _vec(self, "offset", 3)
         _num(self, "duration", positive=True)

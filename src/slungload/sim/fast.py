@@ -7,7 +7,7 @@ ScenarioError naming what it does not support), 'reference' (the readable Python
 What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass plant; the CTC
 (Newton α), the SDC (the compiled ``improved.sdc_update_into`` its object calls) and, in the
 hi-fi plant, the VC; step, quintic and px4 references and waypoint missions; sensor noise and the lever arm; the
-link in both modes with delay and loss; no wind or constant wind. Everything else (Dryden
+link in both modes with delay and loss; no wind or constant wind; the tabulated (shaped) references. Everything else (Dryden
 turbulence, gusts, any controller object passed in, the LM α solver, ``stop_at_maneuver_end``)
 flies the reference loop.
 
@@ -45,7 +45,7 @@ from slungload.control.ctc import CTCDesign, alpha_tolerance
 from slungload.control.flightstack import PX4FlightStack
 from slungload.control.improved import SwingDampingController
 from slungload.control.reference import (_HOLD_TOLERANCE_FRACTION, QuinticSegment, SCurveSegment, StepSegment,
-                                         make_reference)
+                                         TabulatedSegment, make_reference)
 from slungload.control.vc import VelocityController
 from slungload.model import hifi
 from slungload.model import pointmass as pm
@@ -127,9 +127,13 @@ def pack_stack(stack: PX4FlightStack) -> tuple[np.ndarray, np.ndarray]:
 
 def _segment_row(seg) -> np.ndarray:
     """One SEG_* row of a reference segment (its start time is kept in the state)."""
-    row = np.zeros(fb.SEG_SIZE)
+    n_tab = seg.table.shape[0] if isinstance(seg, TabulatedSegment) else 0
+    row = np.zeros(fb.SEG_SIZE + 9 * n_tab)
     row[fb.SEG_P0:fb.SEG_P0 + 3], row[fb.SEG_P1:fb.SEG_P1 + 3] = seg.p0, seg.p1
-    if isinstance(seg, SCurveSegment):
+    if isinstance(seg, TabulatedSegment):
+        row[fb.SEG_KIND], row[fb.SEG_TH], row[fb.SEG_TN] = fb.SEG_TABLE, seg.h, n_tab
+        row[fb.SEG_TAB:] = seg.table.reshape(-1)
+    elif isinstance(seg, SCurveSegment):
         prof = seg.profile
         row[fb.SEG_KIND] = fb.SEG_SCURVE
         row[fb.SEG_DIST], row[fb.SEG_SDUR] = prof.distance, prof.duration
@@ -152,7 +156,7 @@ def pack_reference(sc: Scenario, cog0, d_bar):
     The Python Reference is built (it validates the limits) and its segments are read off it:
     row 0 the segment it starts on, row k >= 1 the move from waypoint k - 1 to waypoint k.
     """
-    ref = make_reference(sc.reference, cog0, d_bar, sc.px4)
+    ref = make_reference(sc.reference, cog0, d_bar, sc.px4, scenario=sc)
     spec = sc.reference
     rc = np.zeros(fb.RC_SIZE)
     rc[fb.RC_MISSION] = 1.0 if ref.mission else 0.0
@@ -164,6 +168,8 @@ def pack_reference(sc: Scenario, cog0, d_bar):
     rows = [_segment_row(ref._segment)]
     for k in range(1, wps.shape[0]):
         rows.append(_segment_row(ref._make_segment(wps[k - 1], wps[k], 0.0)))
+    width = max(r.size for r in rows)  # a tabulated segment's rows are longer: pad to one width
+    rows = [np.pad(r, (0, width - r.size)) for r in rows]
     if wps.shape[0] == 0:
         wps = np.zeros((1, 3))  # unused (not a mission); keeps the array 2-D
     rs = np.zeros(fb.RS_SIZE)

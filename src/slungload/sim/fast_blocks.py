@@ -260,11 +260,12 @@ def link_views(t, mode, delay, loss_p, primed, chan, u_loss, rv, vv, rl, vl,
 
 
 # --------------------------------------------------------------------------- reference
-SEG_STEP, SEG_QUINTIC, SEG_SCURVE = 0, 1, 2
+SEG_STEP, SEG_QUINTIC, SEG_SCURVE, SEG_TABLE = 0, 1, 2, 3
 # one row per segment the run can fly: [kind, p0 (3), p1 (3), quintic duration, S-curve distance,
-# S-curve duration, knots (4), states (4 x [s, v, a]), jerks (4), direction (3)]
+# S-curve duration, knots (4), states (4 x [s, v, a]), jerks (4), direction (3), table spacing,
+# table rows n, then n rows [r, v, a] of a tabulated segment (rows padded with zeros to one width)]
 SEG_KIND, SEG_P0, SEG_P1, SEG_QDUR, SEG_DIST, SEG_SDUR = 0, 1, 4, 7, 8, 9
-SEG_KNOTS, SEG_STATES, SEG_JERKS, SEG_DIR, SEG_SIZE = 10, 14, 26, 30, 33
+SEG_KNOTS, SEG_STATES, SEG_JERKS, SEG_DIR, SEG_TH, SEG_TN, SEG_TAB, SEG_SIZE = 10, 14, 26, 30, 33, 34, 35, 35
 # constants: mission?, t_start, waypoint radius, hold, target (0 agent 1, 1 CoG), hold tolerance
 RC_MISSION, RC_T_START, RC_RADIUS, RC_HOLD, RC_TARGET, RC_HOLD_TOL, RC_DBAR0, RC_SIZE = 0, 1, 2, 3, 4, 5, 6, 9
 # state: waypoint index, finished, hold entry time (NaN = outside), last t, segment row, t0, t_end
@@ -281,7 +282,41 @@ def segment_end(segs, row, t0):
         return t0 + segs[row, SEG_QDUR]
     if kind == SEG_SCURVE:
         return t0 + segs[row, SEG_SDUR]
+    if kind == SEG_TABLE:
+        return t0 + segs[row, SEG_TH] * (segs[row, SEG_TN] - 1.0)
     return t0
+
+
+@njit(cache=True, inline="always")
+def _hermite5(tau, h, y0, d0, dd0, y1, d1, dd1):
+    """Twin of ``reference.hermite5`` (the same operations in the same order)."""
+    t2 = tau * tau
+    t3 = t2 * tau
+    t4 = t3 * tau
+    t5 = t4 * tau
+    h0 = 1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5
+    h1 = tau - 6.0 * t3 + 8.0 * t4 - 3.0 * t5
+    h2 = 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
+    h3 = 0.5 * (t3 - 2.0 * t4 + t5)
+    h4 = -4.0 * t3 + 7.0 * t4 - 3.0 * t5
+    h5 = 10.0 * t3 - 15.0 * t4 + 6.0 * t5
+    g0 = -30.0 * t2 + 60.0 * t3 - 30.0 * t4
+    g1 = 1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4
+    g2 = 0.5 * (2.0 * tau - 9.0 * t2 + 12.0 * t3 - 5.0 * t4)
+    g3 = 0.5 * (3.0 * t2 - 8.0 * t3 + 5.0 * t4)
+    g4 = -12.0 * t2 + 28.0 * t3 - 15.0 * t4
+    g5 = 30.0 * t2 - 60.0 * t3 + 30.0 * t4
+    k0 = -60.0 * tau + 180.0 * t2 - 120.0 * t3
+    k1 = -36.0 * tau + 96.0 * t2 - 60.0 * t3
+    k2 = 0.5 * (2.0 - 18.0 * tau + 36.0 * t2 - 20.0 * t3)
+    k3 = 0.5 * (6.0 * tau - 24.0 * t2 + 20.0 * t3)
+    k4 = -24.0 * tau + 84.0 * t2 - 60.0 * t3
+    k5 = 60.0 * tau - 180.0 * t2 + 120.0 * t3
+    hd0, hd1, hdd0, hdd1 = h * d0, h * d1, h * h * dd0, h * h * dd1
+    y = h0 * y0 + h1 * hd0 + h2 * hdd0 + h3 * hdd1 + h4 * hd1 + h5 * y1
+    dy = (g0 * y0 + g1 * hd0 + g2 * hdd0 + g3 * hdd1 + g4 * hd1 + g5 * y1) / h
+    ddy = (k0 * y0 + k1 * hd0 + k2 * hdd0 + k3 * hdd1 + k4 * hd1 + k5 * y1) / (h * h)
+    return y, dy, ddy
 
 
 @njit(cache=True)
@@ -307,6 +342,25 @@ def segment_evaluate(segs, row, t0, t_end, t, out):
             out[k] = s[SEG_P0 + k] + d * sp
             out[3 + k] = d * (ds / T)
             out[6 + k] = d * (d2s / T ** 2)
+        return
+    if kind == SEG_TABLE:  # TabulatedSegment.evaluate
+        if t < t0 or t >= t_end:
+            o = SEG_P0 if t < t0 else SEG_P1
+            for k in range(3):
+                out[k] = s[o + k]
+                out[3 + k] = 0.0
+                out[6 + k] = 0.0
+            return
+        h = s[SEG_TH]
+        n = int(s[SEG_TN])
+        x = (t - t0) / h
+        j = min(max(int(math.floor(x)), 0), n - 2)
+        tau = x - j
+        a = SEG_TAB + 9 * j
+        b = a + 9
+        for k in range(3):
+            out[k], out[3 + k], out[6 + k] = _hermite5(tau, h, s[a + k], s[a + 3 + k], s[a + 6 + k],
+                                                       s[b + k], s[b + 3 + k], s[b + 6 + k])
         return
     # S-curve (SCurveSegment + SCurve.evaluate)
     if t >= t_end:

@@ -143,11 +143,12 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
         ref[0, k] = ro[RO_R + k]
         ref[1, k] = ro[RO_V + k]
         ref[2, k] = ro[RO_A + k]
-    if math.isnan(t_prev[0]):  # the first update: the governor starts on the reference, in sync
+    if math.isnan(t_prev[0]):  # the first update: as the object's (j_s = 0)
         dt = dt_nominal
         for k in range(3):
             gov[k] = ref[0, k]
             gov[3 + k] = ref[1, k]
+            gov[6 + k] = ref[2, k]
         gov[9] = 1.0
     else:
         dt = t - t_prev[0]  # the loops' t only advances, so the object's dt > 0 check never fires

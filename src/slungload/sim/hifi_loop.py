@@ -80,7 +80,7 @@ def run_hifi(sc: Scenario, controller=None, rotor_model: str | None = None, prog
     st = hifi.unpack(x, nv, nr)
     m, ml = sc.vehicle.mass, sc.payload.mass
     cog0 = (m * st.p.sum(axis=0) + ml * st.p_load) / sc.total_mass
-    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
+    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4, scenario=sc)
 
     dt = sc.sim.dt
     ctrl_every = int(round(sc.sim.controller_dt / dt))

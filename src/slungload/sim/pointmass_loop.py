@@ -45,7 +45,7 @@ def run_pointmass(sc: Scenario, controller=None) -> Result:
         raise ValueError(f"controller = {sc.controller!r}: the point-mass loop flies the CTC and the SDC only "
                          "(the VC needs the attitude dynamics of the hi-fi plant)")
     trim, p, x, cog0, link_params = initial_conditions(sc)
-    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4)
+    ref = make_reference(sc.reference, cog0, trim.d_bar, sc.px4, scenario=sc)
     if controller is not None:
         ctrl = controller
     elif sc.controller == "sdc":

@@ -1,0 +1,331 @@
+"""Shaped references: the SDC's governor and the swing-limited planner, as reference generators.
+
+Both are computed once per segment, before the flight (for a waypoint mission: each time a
+segment starts, from rest on one waypoint to rest on the next), and handed to the loops as a
+table of (r, v, a) of the reference point sampled at the controller period
+(:class:`slungload.control.reference.TabulatedSegment`, the one generic tabulated kind both
+engines interpolate). A controller flies them as it flies any reference; none of them changes
+its reference.
+
+``reference.kind = "sdc-governor"``
+    The ``reference.base`` profile (step, quintic or px4) passed through the SDC's reference
+    governor (:func:`slungload.control.improved.governor_step`, budgets ``sdc.acc_max``,
+    ``vel_max``, ``jerk_max``, gains ``gov_k_p``, ``gov_k_v``) at the controller period. This is
+    what ``controller = "sdc"`` flew before the reference layer was separated from the
+    controllers: ``controller = "sdc"`` with ``reference.kind = "sdc-governor"``,
+    ``reference.base = K`` reproduces the old SDC on reference K. The governor approaches its
+    target along an exponential tail; once within ``GOVERNOR_FINISH`` of it, the segment is
+    finished by a quintic from the governor's state to rest on the target over
+    ``GOVERNOR_FINISH_TIME`` (so the segment ends, at rest, exactly on the waypoint).
+
+``reference.kind = "swing-limited"``, ``reference.zeta_max_deg`` = ζ_max
+    The load's own motion planned as the flat output across the cable plane. For a load on a
+    pendulum of depth h below the line through its suspension points (linearised across the
+    plane, n the normal of the trim cable plane)
+
+        ẍ_l = (g/h) (x_p - x_l)   so   x_p = x_l + (h/g) ẍ_l,   ζ = atan(ẍ_l / g):
+
+    the swing is set by the load's acceleration alone, and a load that hangs at most ζ_max from
+    the vertical accelerates across the plane by at most A = g tan ζ_max (exact at a constant
+    acceleration; the fastest rest-to-rest move over D then takes 2 sqrt(D/A),
+    :func:`swing_bound_time`). The planner gives the load a snap-limited rest-to-rest profile
+    along the segment (:func:`plan_segment`) with
+
+    - acceleration across the plane ≤ A (along the segment A/|n·u|, u its direction), and the
+      vehicles' own limits (MPC_ACC_HOR, MPC_XY_CRUISE, the vertical ones) on the whole;
+    - snap ≤ S = (g/h)(a_v/|n·u| - A_u), a_v = MPC_ACC_HOR: the reference point's acceleration
+      across the plane is n·u (ẍ_l + (h/g) x_l⁗), so this keeps it within the vehicles'
+      acceleration limit although it leads the load;
+    - jerk J = A_u / t_j with t_j = sqrt(A_u / S): the profile is a time-optimal jerk-limited
+      S-curve (:class:`~slungload.control.reference.SCurve`, jerk J, acceleration A_u, speed
+      MPC_XY_CRUISE) averaged over a sliding window of width t_j (x_l(t) = (1/t_j) ∫ s over
+      [t - t_j, t]), and averaged once more over t_j: averaging keeps the bounds on |ẋ|, |ẍ|,
+      |x⃛|, |x⁗|; the first makes the jerk a trapezoid and the snap piecewise constant with
+      |x⁗| ≤ J/t_j = S (checked; J is lowered if a short move would double it), the second makes
+      the snap continuous (the crackle x⁽⁵⁾ piecewise constant), so that the reference point's
+      acceleration, which carries (h/g) x⁗, is continuous too. The move takes the S-curve's
+      duration plus 2 t_j, about 2 sqrt(D/A) + 3 t_j; the swing rate it asks is |ζ̇| ≈ J/g.
+
+    The reference point is the load's planned path plus the pendulum lead (h/g) n (n·ẍ_l)
+    (``reference.pendulum_lead = false``: the load's path itself, for a controller that adds the
+    lead itself, as the SDC does with ``sdc.lead = 1``). In the cable plane and vertically the
+    load follows the vehicles rigidly, so no lead is added there. Segments with no component
+    across the plane fly the S-curve of the PX4 limits, averaged over t_j = MPC_ACC_HOR /
+    MPC_JERK_AUTO.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slungload.control.reference import SCurve, base_segment, px4_segment_limits
+from slungload.scenario.spec import G0, PX4Params, ReferenceSpec, Scenario, ScenarioError
+
+GOVERNOR_FINISH = 1e-3  # [m], [m/s] the governor's tail is finished by a quintic once this close and slow
+GOVERNOR_FINISH_TIME = 1.0  # [s]
+GOVERNOR_MAX_TIME = 3600.0  # [s] a governed segment that has not arrived by then is refused
+SNAP_TOLERANCE = 1e-9  # relative slack of the planner's snap check
+_MIN_ACROSS = 1e-9  # |n·u| below which a segment is taken to lie in the cable plane
+
+
+def swing_bound_time(distance: float, zeta_max_deg: float, g: float = G0) -> float:
+    """2 sqrt(D / (g tan ζ_max)) [s]: the fastest rest-to-rest move of a load over D across the
+    cable plane with its swing never above ζ_max (bang-bang acceleration ±g tan ζ_max)."""
+    if not (distance >= 0 and math.isfinite(distance)):
+        raise ValueError(f"distance = {distance!r}: expected a non-negative finite number [m]")
+    if not 0 < zeta_max_deg < 90:
+        raise ValueError(f"zeta_max_deg = {zeta_max_deg!r}: expected a bound in (0, 90) deg")
+    return 2.0 * math.sqrt(distance / (g * math.tan(math.radians(zeta_max_deg))))
+
+
+def mission_bound_time(points, frame_n, zeta_max_deg: float, hold: float = 0.0) -> tuple[float, list[float]]:
+    """Waypoint-by-waypoint bound: Σ_k 2 sqrt(D_k / (g tan ζ_max)) + hold per waypoint [s].
+
+    D_k = |n·(p_k - p_{k-1})| is segment k's distance across the cable plane (what the swing
+    bound limits; a move within the plane costs nothing here). ``hold`` is added once per point
+    (the waypoint rule's stay on each). Returns (total, per-segment move bounds).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = np.asarray(frame_n, dtype=float)
+    moves = [swing_bound_time(abs(float(n @ (b - a))), zeta_max_deg) for a, b in zip(pts[:-1], pts[1:])]
+    return float(sum(moves) + hold * pts.shape[0]), moves
+
+
+# --------------------------------------------------------------------------- the planner
+@dataclass(frozen=True)
+class SegmentPlan:
+    """The load's planned rest-to-rest motion x(t) along a segment and its reference point.
+
+    Attributes
+    ----------
+    p0, p1 : (3,)  [m]  start and end of the reference point (and of the load's path)
+    u : (3,)  direction p1 - p0 (unit; zero for no move)
+    n : (3,)  normal of the cable plane (the swing direction)
+    lead : float  [s^2]  (h/g) n·u when the pendulum lead is on, else 0: r_r = p0 + u x + lead ẍ n
+    accel, jerk, snap, speed : float  the profile's limits along the segment [m/s^2, m/s^3, m/s^4, m/s]
+    window : float  [s]  the averaging width t_j (applied twice)
+    curve : SCurve  the jerk-limited profile that is averaged
+    duration : float  [s]  curve.duration + 2 window
+    breaks : ndarray  times at which the crackle x⁽⁵⁾ changes [s]
+    crackles : ndarray  the crackle on [breaks[k], breaks[k+1]) [m/s^5]
+    """
+
+    p0: np.ndarray
+    p1: np.ndarray
+    u: np.ndarray
+    n: np.ndarray
+    lead: float
+    accel: float
+    jerk: float
+    snap: float
+    speed: float
+    window: float
+    curve: SCurve
+    duration: float
+    breaks: np.ndarray
+    crackles: np.ndarray
+
+    def load_path(self, t) -> np.ndarray:
+        """x, ẋ, ẍ, x⃛, x⁗ along the segment at times t (relative to its start), shape (5, N).
+
+        Integrated exactly from rest over the piecewise-constant crackle (Taylor to fifth order
+        on each piece); from the segment's end on, at rest at its length.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        order = np.argsort(t, kind="stable")
+        out = np.zeros((5, t.size))
+        state = np.zeros(5)  # x, ẋ, ẍ, x⃛, x⁗
+        t_now = 0.0
+        b = 0
+        breaks, crackles = self.breaks, self.crackles
+        for idx in order:
+            target = min(max(t[idx], 0.0), self.duration)
+            while t_now < target:
+                while b + 1 < breaks.size and breaks[b + 1] <= t_now:
+                    b += 1
+                end = min(target, breaks[b + 1]) if b + 1 < breaks.size else target
+                state = _advance(state, crackles[b] if b < crackles.size else 0.0, end - t_now)
+                t_now = end
+            out[:, idx] = state
+            if t[idx] >= self.duration:
+                out[:, idx] = 0.0
+                out[0, idx] = self.curve.distance
+        return out
+
+    def reference(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """r, v, a of the reference point at times t (relative), each shape (N, 3)."""
+        x = self.load_path(t)
+        u, n, c = self.u, self.n, self.lead
+        r = self.p0 + np.outer(x[0], u) + c * np.outer(x[2], n)
+        v = np.outer(x[1], u) + c * np.outer(x[3], n)
+        a = np.outer(x[2], u) + c * np.outer(x[4], n)
+        done = np.atleast_1d(t) >= self.duration
+        r[done], v[done], a[done] = self.p1, 0.0, 0.0
+        return r, v, a
+
+
+def _advance(state, crackle, dt):
+    x, v, a, j, s = state
+    return np.array([x + v * dt + a * dt**2 / 2 + j * dt**3 / 6 + s * dt**4 / 24 + crackle * dt**5 / 120,
+                     v + a * dt + j * dt**2 / 2 + s * dt**3 / 6 + crackle * dt**4 / 24,
+                     a + j * dt + s * dt**2 / 2 + crackle * dt**3 / 6,
+                     j + s * dt + crackle * dt**2 / 2,
+                     s + crackle * dt])
+
+
+def _knots(curve: SCurve) -> np.ndarray:
+    tj, ta, tv = curve.t_j, curve.t_a, curve.t_v
+    return np.cumsum([0.0, tj, ta, tj, tv, tj, ta, tj])
+
+
+def _averaged_snap_peak(curve: SCurve, window: float) -> float:
+    """max |x⁗| of one window average of ``curve``: (j(t) - j(t - w))/w, piecewise constant."""
+    k = _knots(curve)
+    breaks = np.unique(np.concatenate([k, k + window]))
+    mids = 0.5 * (breaks[:-1] + breaks[1:])
+    return float(np.max(np.abs(curve.evaluate(mids)[3] - curve.evaluate(mids - window)[3]))) / window
+
+
+def _twice_averaged_crackle(curve: SCurve, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """Breaks and piecewise-constant crackle of the twice window-averaged ``curve``:
+    x⁽⁵⁾(t) = (j(t) - 2 j(t - w) + j(t - 2w))/w² with j the S-curve's piecewise-constant jerk."""
+    k = _knots(curve)
+    breaks = np.unique(np.concatenate([k, k + window, k + 2.0 * window]))
+    mids = 0.5 * (breaks[:-1] + breaks[1:])
+    j = [curve.evaluate(mids - q * window)[3] for q in range(3)]
+    return breaks, (j[0] - 2.0 * j[1] + j[2]) / window**2
+
+
+def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
+                 pendulum_lead: bool = True, g: float = G0) -> SegmentPlan:
+    """The swing-limited plan of one rest-to-rest segment (see the module docstring).
+
+    Parameters
+    ----------
+    p0, p1 : (3,)  [m]  NED
+    n : (3,)  unit normal of the cable plane
+    depth : float  [m]  h, the load's depth below the line through the suspension points
+    zeta_max_deg : float  bound on the swing [deg]
+    px4 : PX4Params  the vehicles' limits (MPC_XY_CRUISE, MPC_ACC_HOR, MPC_JERK_AUTO, vertical)
+    pendulum_lead : bool  the reference point leads the load by (h/g) ẍ across the plane
+    """
+    p0 = np.array(p0, dtype=float)
+    p1 = np.array(p1, dtype=float)
+    n = np.asarray(n, dtype=float)
+    d = p1 - p0
+    length = float(np.linalg.norm(d))
+    u = d / length if length > 0 else np.zeros(3)
+    v_max, a_px4, j_px4 = px4_segment_limits(p0, p1, px4)
+    across = abs(float(n @ u))
+    A = g * math.tan(math.radians(zeta_max_deg))  # the load's acceleration bound across the plane
+    if across > _MIN_ACROSS:
+        accel = min(a_px4, A / across)
+        snap = (g / depth) * (px4.MPC_ACC_HOR / across - accel)
+        if not snap > 0:
+            raise ScenarioError("reference.zeta_max_deg", zeta_max_deg,
+                                f"the load's acceleration bound {accel * across:.3g} m/s^2 leaves no margin below "
+                                f"px4.MPC_ACC_HOR = {px4.MPC_ACC_HOR:g} m/s^2 for the pendulum lead")
+        window = math.sqrt(accel / snap)
+        jerk = accel / window
+    else:
+        accel, jerk = a_px4, j_px4
+        window = accel / jerk
+        snap = 2.0 * jerk / window  # no lead in the plane: only the averaging's own bound
+    if length == 0.0:
+        curve = SCurve(0.0, v_max, accel, jerk)
+        return SegmentPlan(p0, p1, u, n, 0.0, accel, jerk, snap, v_max, window, curve, 0.0,
+                           np.zeros(1), np.zeros(0))
+    for _ in range(60):  # a short move flips the jerk from +J to -J within the window: lower J
+        curve = SCurve(length, v_max, accel, jerk)
+        if _averaged_snap_peak(curve, window) <= snap * (1.0 + SNAP_TOLERANCE):
+            break
+        jerk /= math.sqrt(2.0)
+    else:  # pragma: no cover - the loop halves the snap every two passes
+        raise RuntimeError("plan_segment: no jerk keeps the snap within its bound")
+    breaks, crackles = _twice_averaged_crackle(curve, window)
+    lead = (depth / g) * float(n @ u) if pendulum_lead else 0.0
+    return SegmentPlan(p0, p1, u, n, lead, accel, jerk, snap, v_max, window, curve,
+                       curve.duration + 2.0 * window, breaks, crackles)
+
+
+# --------------------------------------------------------------------------- the governor
+def governed_table(p0, p1, base: str, duration: float, px4: PX4Params, frame, gains, h: float) -> np.ndarray:
+    """Rows [r_s, v_s, a_s] at k h of the ``base`` move p0 -> p1 (started at 0) through the
+    SDC governor, from rest on p0 in sync, to rest on p1 (see the module docstring)."""
+    from slungload.control.improved import governor_step
+
+    seg = base_segment(base, p0, p1, 0.0, duration, px4)
+    p1 = np.asarray(p1, dtype=float)
+    state = np.zeros(10)
+    state[0:3], state[9] = np.asarray(p0, dtype=float), 1.0
+    acc, vel, jerk = (np.asarray(x, dtype=float) for x in (gains.acc_max, gains.vel_max, gains.jerk_max))
+    rows = []
+    n_max = int(GOVERNOR_MAX_TIME / h)
+    for k in range(n_max):
+        t = k * h
+        r, v, a = seg.evaluate(t)
+        out = governor_step(state, r, v, a, h, frame, acc, vel, jerk, gains.gov_k_p, gains.gov_k_v)
+        rows.append(out[0:9].copy())
+        if t >= seg.t_end and np.linalg.norm(out[0:3] - p1) < GOVERNOR_FINISH \
+                and np.linalg.norm(out[3:6]) < GOVERNOR_FINISH:
+            break
+    else:
+        raise ScenarioError("reference.kind", "sdc-governor",
+                            f"the governor did not arrive within {GOVERNOR_MAX_TIME:g} s of the segment's start")
+    # finish: the quintic with r, v, a from the governor's last sample to rest on p1
+    from slungload.control.reference import hermite5
+
+    last = rows[-1]
+    m = max(2, int(round(GOVERNOR_FINISH_TIME / h)))
+    T = m * h
+    for q in range(1, m + 1):
+        r, v, a = hermite5(q / m, T, last[0:3], last[3:6], last[6:9], p1, np.zeros(3), np.zeros(3))
+        rows.append(np.concatenate([r, v, a]))
+    table = np.array(rows)
+    table[-1] = np.concatenate([p1, np.zeros(6)])
+    return table
+
+
+# --------------------------------------------------------------------------- the shaper
+@dataclass(frozen=True)
+class Shaper:
+    """Tabulates a shaped kind's segments: ``tabulate(p0, p1) -> (h, rows [r, v, a])``.
+
+    Built from the scenario (:meth:`for_scenario`): the sample spacing is the controller period,
+    the cable plane's normal and the pendulum depth come from Lemma 1's trim, the governor's
+    budgets from ``sc.sdc``.
+    """
+
+    spec: ReferenceSpec
+    px4: PX4Params
+    h: float  # [s] sample spacing
+    frame: np.ndarray  # (3, 3) columns n, b, e_z
+    depth: float  # [m] pendulum depth across the plane
+    gains: object  # ImprovedGains (the governor's budgets)
+
+    @classmethod
+    def for_scenario(cls, sc: Scenario, spec: ReferenceSpec | None = None, px4: PX4Params | None = None) -> "Shaper":
+        from slungload.control.improved import formation_frame
+        from slungload.model.geometry import trim_for
+
+        frame, depth = formation_frame(trim_for(sc))
+        return cls(spec=spec or sc.reference, px4=px4 or sc.px4, h=float(sc.sim.controller_dt),
+                   frame=frame, depth=depth, gains=sc.sdc)
+
+    def plan(self, p0, p1) -> SegmentPlan:
+        """The swing-limited plan of p0 -> p1 (kind 'swing-limited')."""
+        return plan_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
+                            self.spec.pendulum_lead)
+
+    def tabulate(self, p0, p1) -> tuple[float, np.ndarray]:
+        if self.spec.kind == "swing-limited":
+            plan = self.plan(p0, p1)
+            m = max(1, int(math.ceil(plan.duration / self.h - 1e-9)))
+            r, v, a = plan.reference(np.arange(m + 1) * self.h)
+            return self.h, np.hstack([r, v, a])
+        if self.spec.kind == "sdc-governor":
+            return self.h, governed_table(p0, p1, self.spec.base, self.spec.duration, self.px4, self.frame,
+                                          self.gains, self.h)
+        raise ValueError(f"reference.kind = {self.spec.kind!r} is not a shaped kind")

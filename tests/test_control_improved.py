@@ -340,8 +340,9 @@ def _old_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
 
 
 def _old_update_kernel(gov, ref, dt, views, iota, taus, c):
-    frame = c[53:62].reshape(3, 3)
-    ref_s = _old_governor_step(gov, ref[0], ref[1], ref[2], dt, frame, c[62:65], c[65:68], c[68:71], c[71], c[72])
+    # the reference as given, its jerk over the period (the governor is a reference kind now)
+    ref_s = np.concatenate([ref[0], ref[1], ref[2], (ref[2] - gov[6:9]) / dt])
+    gov[6:9] = ref[2]
     u = np.empty((2, 3))
     for i in range(2):
         ri = views[0, i] + taus[0] * views[1, i]
@@ -390,9 +391,9 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
     c = d.consts
     taus = np.array([0.04, 0.04])
     dt = sc.sim.controller_dt
-    g_old, g_new, g_into, g_pub = (np.zeros(10) for _ in range(4))
-    for g in (g_old, g_new, g_into, g_pub):
-        g[0:3], g[3:6], g[9] = seq[0][0][0], seq[0][0][1], 1.0
+    g_old, g_new, g_into, g_pub, g_gov = (np.zeros(10) for _ in range(5))
+    for g in (g_old, g_new, g_into, g_pub, g_gov):
+        g[0:3], g[3:6], g[6:9], g[9] = seq[0][0][0], seq[0][0][1], seq[0][0][2], 1.0
     i_old, i_new, i_into = (np.zeros((2, 3)) for _ in range(3))
     u_into, rs_into = np.empty((2, 3)), np.empty(12)
     n_chasing = 0
@@ -402,14 +403,16 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
         sdc_update_into(g_into, ref, dt, views, i_into, taus, c, u_into, rs_into)
         rs_p = governor_step(g_pub, ref[0], ref[1], ref[2], dt, d.frame, d.gains.acc_max, d.gains.vel_max,
                              d.gains.jerk_max, d.gains.gov_k_p, d.gains.gov_k_v)
+        rs_g = _old_governor_step(g_gov, ref[0], ref[1], ref[2], dt, d.frame, d.gains.acc_max, d.gains.vel_max,
+                                  d.gains.jerk_max, d.gains.gov_k_p, d.gains.gov_k_v)
         for u, rs, g, io in ((u_n, rs_n, g_new, i_new), (u_into, rs_into, g_into, i_into)):
             np.testing.assert_array_equal(u, u_o)
             np.testing.assert_array_equal(rs, rs_o)
             np.testing.assert_array_equal(g, g_old)
             np.testing.assert_array_equal(io, i_old)
-        np.testing.assert_array_equal(rs_p, rs_o)
-        np.testing.assert_array_equal(g_pub, g_old)
-        n_chasing += g_old[9] < 0.5
+        np.testing.assert_array_equal(rs_p, rs_g)  # the governor (now a reference generator) as well
+        np.testing.assert_array_equal(g_pub, g_gov)
+        n_chasing += g_gov[9] < 0.5
         for i in range(2):
             args = (i, views[0, i], views[1, i], views[2, i], views[3, i], rs_o, i_old[i], c)
             for new, old in zip(sdc_force_kernel(*args), _old_force_kernel(*args)):

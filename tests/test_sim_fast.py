@@ -74,8 +74,18 @@ SDC_HIFI_CASES = [
     ("tc2", "sdc", 3.0, {"reference.kind": "step", "wind.kind": "constant", "wind.mean_ned": [1.5, 0.5, 0.0]}),
 ]
 
+# the tabulated (shaped) references: the swing-limited plan and the SDC's governor as a reference
+# kind, a single move and a mission switching onto a tabulated segment within the run
+SHAPED_HIFI_CASES = [
+    ("tc1", "vc", 4.0, {"reference.kind": "swing-limited", "reference.t_start": 0.5, "reference.zeta_max_deg": 3.0}),
+    ("tc1", "sdc", 3.0, {"reference.kind": "sdc-governor", "reference.base": "quintic", "reference.t_start": 0.2,
+                         "reference.duration": 2.0}),
+    ("tc2", "sdc", 4.0, {"reference.kind": "swing-limited", "reference.pendulum_lead": False,
+                         "reference.waypoint_hold": 0.3, "reference.waypoint_radius": 6.0}),
+]
 
-@pytest.mark.parametrize("name, controller, t_final, over", HIFI_CASES + SDC_HIFI_CASES)
+
+@pytest.mark.parametrize("name, controller, t_final, over", HIFI_CASES + SDC_HIFI_CASES + SHAPED_HIFI_CASES)
 def test_fast_hifi_equals_reference(name, controller, t_final, over):
     sc = load_scenario(name, controller=controller, **{"sim.t_final": t_final, **over})
     assert unsupported_reason(sc) is None
@@ -92,6 +102,10 @@ POINTMASS_CASES = [
     ("tc1", 20.0, {"controller": "sdc", "reference.kind": "quintic", "sim.pointmass_link": True,
                    "link.mode": "uniform", "link.delay": 0.02, "link.loss_probability": 0.2}),
     ("tc2", 60.0, {"controller": "sdc", "reference.kind": "px4"}),
+    # tabulated references through the waypoint rule
+    ("tc2", 60.0, {"controller": "sdc", "reference.kind": "swing-limited", "reference.pendulum_lead": False,
+                   "reference.zeta_max_deg": 4.0}),
+    ("tc2", 60.0, {"reference.kind": "sdc-governor", "reference.base": "quintic"}),
 ]
 
 

@@ -1,0 +1,241 @@
+"""Shaped references (control/shaping.py), the tabulated segment both engines interpolate, the
+swing bound and the Pareto fronts of report/frontier.py.
+
+Physics checked: the planner's load trajectory is rest to rest with |ẍ| ≤ g tan ζ_max; the
+reference point is the load's path plus the pendulum lead (h/g) ẍ across the cable plane; a
+nonlinear pendulum hanging from a suspension point that flies the planned reference swings no
+more than ζ_max (plus the small-angle model's error); the bound 2 sqrt(D/(g tan ζ)) is the
+bang-bang move's duration. Mathematics: quintic Hermite interpolation is exact for quintics and
+at its samples; the compiled twin equals it.
+"""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from slungload import load_scenario
+from slungload.control.reference import TabulatedSegment, hermite5, make_reference
+from slungload.control.shaping import Shaper, mission_bound_time, plan_segment, swing_bound_time
+from slungload.report.frontier import Point, best_under, pareto_front, scenario_geometry
+from slungload.scenario.spec import G0, PX4Params, ReferenceSpec, ScenarioError
+from slungload.sim import fast_blocks as fb
+from slungload.sim.fast import _segment_row
+
+TC1 = load_scenario("tc1", **{"reference.kind": "swing-limited"})
+SHAPER = Shaper.for_scenario(TC1)
+N = SHAPER.frame[:, 0]
+H = SHAPER.depth
+MOVES = [((0.0, 0.0, -11.0), (15.0, 0.0, -11.0)),  # TC1: across the plane
+         ((0.0, 0.0, -11.0), (1.0, 0.0, -11.0)),  # short: the jerk is lowered to keep the snap bound
+         ((10.0, 0.0, -11.39), (20.0, -10.0, -11.39)),  # TC2's diagonal segment
+         ((20.0, -10.0, -11.39), (20.0, 10.0, -11.39))]  # TC2: within the cable plane (no swing bound)
+
+
+# --------------------------------------------------------------------------- the bound
+def test_bound_is_the_bang_bang_move_and_15_m_at_2_deg_takes_13_2_s():
+    """A T²/4 = D for the bang-bang move at A = g tan ζ (accelerate T/2, brake T/2)."""
+    for d, z in ((15.0, 2.0), (10.0, 1.0), (3.0, 5.0)):
+        T = swing_bound_time(d, z)
+        assert G0 * math.tan(math.radians(z)) * T**2 / 4 == pytest.approx(d, rel=1e-12)
+    assert round(swing_bound_time(15.0, 2.0), 1) == 13.2
+    total, moves = mission_bound_time([[0, 0, 0], [15, 0, 0], [15, 7, 0]], N, 2.0, hold=5.0)
+    assert moves[1] == 0.0  # within the plane: the swing bound costs nothing
+    assert total == pytest.approx(moves[0] + 15.0)
+
+
+# --------------------------------------------------------------------------- the planner
+@pytest.mark.parametrize("p0, p1", MOVES)
+@pytest.mark.parametrize("zeta", [1.0, 2.0, 3.5])
+def test_planned_load_is_rest_to_rest_within_the_swing_bound(p0, p1, zeta):
+    plan = plan_segment(p0, p1, N, H, zeta, TC1.px4)
+    t = np.linspace(-0.5, plan.duration + 0.5, 6001)
+    x = plan.load_path(t)
+    A = G0 * math.tan(math.radians(zeta))
+    across = abs(float(N @ plan.u))
+    # |n·ẍ| ≤ g tan ζ_max, and every limit the plan states holds
+    assert np.max(np.abs(x[2])) * across <= A * (1 + 1e-9)
+    assert np.max(np.abs(x[1])) <= plan.speed * (1 + 1e-9)
+    assert np.max(np.abs(x[2])) <= plan.accel * (1 + 1e-9)
+    assert np.max(np.abs(x[3])) <= plan.jerk * (1 + 1e-9)
+    assert np.max(np.abs(x[4])) <= plan.snap * (1 + 1e-9)
+    # rest to rest: from 0 at rest to the segment's length at rest
+    length = float(np.linalg.norm(np.subtract(p1, p0)))
+    np.testing.assert_allclose(plan.load_path([0.0])[:, 0], 0.0, atol=1e-15)
+    end = plan.load_path([plan.duration * (1 - 1e-12)])[:, 0]
+    assert end[0] == pytest.approx(length, abs=1e-9 * length)
+    np.testing.assert_allclose(end[1:], 0.0, atol=1e-8)
+    # the states are each other's derivatives (the exact integration of the crackle)
+    dt = t[1] - t[0]
+    for k in range(4):  # x_k(t) = ∫ x_{k+1}: cumulative trapezoid, error O(dt) at the crackle's jumps
+        integral = np.concatenate([[0.0], np.cumsum(0.5 * (x[k + 1][1:] + x[k + 1][:-1]) * dt)])
+        scale = 1.0 + np.max(np.abs(x[k]))
+        assert np.max(np.abs(integral - x[k])) <= 1e-3 * scale, k
+
+
+def test_plan_duration_is_near_the_bound():
+    """The smooth plan costs the S-curve's jerk phases and two averaging windows over the bound."""
+    p0, p1 = MOVES[0]
+    for zeta in (1.0, 2.0, 3.0):
+        plan = plan_segment(p0, p1, N, H, zeta, TC1.px4)
+        T0 = swing_bound_time(15.0, zeta)
+        assert T0 < plan.duration < T0 + 3.5 * plan.window
+
+
+def test_reference_point_is_the_load_path_plus_the_pendulum_lead():
+    for p0, p1 in MOVES:
+        h, rows = SHAPER.tabulate(np.array(p0), np.array(p1))
+        plan = SHAPER.plan(p0, p1)
+        t = np.arange(rows.shape[0]) * h
+        x = plan.load_path(t)
+        inside = t < plan.duration
+        lead = (H / G0) * float(N @ plan.u)
+        load = np.asarray(p0) + np.outer(x[0], plan.u)
+        expect = load + lead * np.outer(x[2], N)
+        np.testing.assert_allclose(rows[inside, 0:3], expect[inside], atol=1e-9)
+        np.testing.assert_allclose(rows[inside, 3:6], np.outer(x[1], plan.u)[inside] + lead * np.outer(x[3], N)[inside],
+                                   atol=1e-9)
+        np.testing.assert_allclose(rows[inside, 6:9], np.outer(x[2], plan.u)[inside] + lead * np.outer(x[4], N)[inside],
+                                   atol=1e-9)
+        np.testing.assert_array_equal(rows[-1], np.concatenate([p1, np.zeros(6)]))
+    # without the lead the reference is the load's path
+    sh = Shaper.for_scenario(load_scenario("tc1", **{"reference.kind": "swing-limited",
+                                                     "reference.pendulum_lead": False}))
+    h, rows = sh.tabulate(np.array(MOVES[0][0]), np.array(MOVES[0][1]))
+    x = sh.plan(*MOVES[0]).load_path(np.arange(rows.shape[0]) * h)
+    np.testing.assert_allclose(rows[:-1, 0], MOVES[0][0][0] + x[0][:-1], atol=1e-9)
+
+
+def _pendulum_peak(p0, p1, zeta):
+    """Peak swing [deg] of a rigid pendulum of length h across the plane, its pivot flying the
+    planned reference point's motion along n: h θ̈ = -g sin θ - ẍ_p cos θ, from rest."""
+    plan = dataclasses.replace(SHAPER, spec=ReferenceSpec(kind="swing-limited", zeta_max_deg=zeta)).plan(p0, p1)
+    tg = np.linspace(0.0, plan.duration, 40001)
+    _, _, a = plan.reference(tg)
+    a_n = a @ N
+
+    def rhs(t, y):
+        ap = np.interp(t, tg, a_n, right=0.0)
+        return [y[1], -(G0 * math.sin(y[0]) + ap * math.cos(y[0])) / H]
+
+    sol = solve_ivp(rhs, (0.0, plan.duration + 20.0), [0.0, 0.0], max_step=0.004, rtol=1e-10, atol=1e-12)
+    return math.degrees(np.max(np.abs(sol.y[0])))
+
+
+@pytest.mark.parametrize("zeta", [1.0, 2.0, 4.0])
+def test_pendulum_flown_on_the_plan_keeps_its_swing_within_the_bound(zeta):
+    """The flat-output plan is exact for the linearised pendulum; the nonlinear one exceeds ζ_max
+    by the small-angle error only (tan ζ vs ζ, the cos θ factor): well under 1 % of ζ_max. No
+    residual swing after the move either (the peak covers 20 s after it)."""
+    for p0, p1 in MOVES[:3]:
+        peak = _pendulum_peak(p0, p1, zeta)
+        assert peak <= zeta * 1.01 + 0.01
+        assert peak >= 0.8 * zeta * (abs(float(N @ np.subtract(p1, p0))) > 5)  # it does use the budget
+
+
+def test_planner_refuses_a_bound_with_no_margin_for_the_lead():
+    with pytest.raises(ScenarioError, match="zeta_max_deg"):
+        plan_segment(*MOVES[0], N, H, 20.0, PX4Params(MPC_ACC_HOR=2.0))
+
+
+# --------------------------------------------------------------------------- the governor table
+def test_governed_step_stays_within_the_budgets_and_ends_on_the_target():
+    sc = load_scenario("tc1", **{"reference.kind": "sdc-governor", "reference.base": "step"})
+    sh = Shaper.for_scenario(sc)
+    p0, p1 = np.array([0.0, 0.0, -11.0]), np.array([15.0, 0.0, -11.0])
+    h, rows = sh.tabulate(p0, p1)
+    g = sc.sdc
+    along = rows[:, 6:9] @ sh.frame  # (n, b, z) components of a_s
+    assert np.all(np.abs(along) <= np.asarray(g.acc_max) * (1 + 1e-6))
+    assert np.all(np.abs(rows[:, 3:6] @ sh.frame) <= np.asarray(g.vel_max) + np.asarray(g.acc_max) * h)
+    np.testing.assert_array_equal(rows[-1], np.concatenate([p1, np.zeros(6)]))
+    np.testing.assert_allclose(rows[0, 0:3], p0)
+
+
+# --------------------------------------------------------------------------- tabulated segment
+def test_hermite_is_exact_for_quintics_and_at_its_samples():
+    rng = np.random.default_rng(3)
+    c = rng.normal(size=6)
+    p = np.polynomial.Polynomial(c)
+    dp, ddp = p.deriv(), p.deriv(2)
+    t0, h = 0.7, 0.37
+    for tau in np.linspace(0, 1, 11):
+        y, dy, ddy = hermite5(tau, h, p(t0), dp(t0), ddp(t0), p(t0 + h), dp(t0 + h), ddp(t0 + h))
+        t = t0 + tau * h
+        assert y == pytest.approx(p(t), rel=1e-12, abs=1e-12)
+        assert dy == pytest.approx(dp(t), rel=1e-10, abs=1e-10)
+        assert ddy == pytest.approx(ddp(t), rel=1e-9, abs=1e-9)
+
+
+def _table_segment():
+    h, rows = SHAPER.tabulate(np.array(MOVES[2][0]), np.array(MOVES[2][1]))
+    return TabulatedSegment(MOVES[2][0], MOVES[2][1], 3.0, h, rows)
+
+
+def test_tabulated_segment_interpolates_its_samples_and_is_at_rest_outside():
+    seg = _table_segment()
+    for k in (0, 1, 17, 400, seg.table.shape[0] - 2):
+        r, v, a = seg.evaluate(seg.t0 + k * seg.h)
+        np.testing.assert_allclose(np.concatenate([r, v, a]), seg.table[k], rtol=1e-12, atol=1e-11)
+    for t in (seg.t0 - 1.0, seg.t_end, seg.t_end + 5.0):
+        r, v, a = seg.evaluate(t)
+        np.testing.assert_array_equal(r, seg.p0 if t < seg.t0 else seg.p1)
+        assert not np.any(v) and not np.any(a)
+    # v and a are the derivatives of r between the samples
+    ts = seg.t0 + np.linspace(0.05, seg.duration - 0.05, 500)
+    e = 1e-5
+    for t in ts[::25]:
+        r_p, v_p, _ = seg.evaluate(t + e)
+        r_m, v_m, _ = seg.evaluate(t - e)
+        _, v, a = seg.evaluate(t)
+        np.testing.assert_allclose((r_p - r_m) / (2 * e), v, atol=1e-6)
+        np.testing.assert_allclose((v_p - v_m) / (2 * e), a, atol=1e-4)
+
+
+def test_compiled_table_segment_equals_the_python_one():
+    seg = _table_segment()
+    row = _segment_row(seg)[None, :]
+    out = np.zeros(fb.RO_SIZE)
+    rng = np.random.default_rng(5)
+    times = np.concatenate([[seg.t0 - 0.1, seg.t0, seg.t_end, seg.t_end + 1.0],
+                            seg.t0 + rng.uniform(0.0, seg.duration, 300),
+                            seg.t0 + np.arange(0, seg.table.shape[0] - 1, 37) * seg.h])
+    assert fb.segment_end(row, 0, seg.t0) == pytest.approx(seg.t_end, rel=1e-15)
+    for t in times:
+        fb.segment_evaluate(row, 0, seg.t0, seg.t_end, t, out)
+        r, v, a = seg.evaluate(t)
+        np.testing.assert_allclose(out[0:9], np.concatenate([r, v, a]), rtol=1e-13, atol=1e-12)
+
+
+def test_shaped_kinds_need_their_scenario():
+    with pytest.raises(ScenarioError, match="reference.kind"):
+        make_reference(TC1.reference, np.zeros(3), np.zeros((2, 3)), TC1.px4)
+
+
+# --------------------------------------------------------------------------- fronts
+def test_pareto_front_on_synthetic_points():
+    x = [10, 12, 11, 15, 9, 20, np.nan, 12]
+    y = [5.0, 3.0, 6.0, 1.0, 9.0, 1.0, 0.0, 2.0]
+    front = pareto_front(x, y)
+    # (9,9) (10,5) (12,2) (15,1); (11,6) dominated by (10,5), (12,3) by (12,2), (20,1) by (15,1), NaN never
+    assert front.tolist() == [4, 0, 7, 3]
+    fx, fy = np.asarray(x)[front], np.asarray(y)[front]
+    assert np.all(np.diff(fx) > 0) and np.all(np.diff(fy) < 0)
+    for i in range(len(x)):  # every point off the front is dominated by one on it
+        if i in front or not np.isfinite(x[i]):
+            continue
+        assert any(fx[k] <= x[i] and fy[k] <= y[i] and (fx[k] < x[i] or fy[k] < y[i]) for k in range(front.size))
+
+
+def test_best_under_the_bound_and_the_scenarios_geometry():
+    pts = [Point("vc", "quintic", 10, "a", "ok", 20.0, 1.9, 10.0), Point("vc", "quintic", 8, "b", "ok", 18.0, 2.1, 9.0),
+           Point("vc", "px4", 1, "c", "failed", 15.0, 0.1, 1.0), Point("sdc", "px4", 1, "d", "ok", 19.0, 2.0, 8.0)]
+    assert best_under(pts, "vc", 2.0).label == "a"
+    assert best_under(pts, "sdc", 2.0).label == "d"
+    assert best_under(pts, "ctc", 2.0) is None
+    g1 = scenario_geometry(load_scenario("tc1"))
+    assert g1.distances == (15.0,) and g1.hold_time == 5.0
+    assert g1.t_m_floor(2.0) == pytest.approx(5.0 + swing_bound_time(15.0, 2.0))
+    g2 = scenario_geometry(load_scenario("tc2"))
+    assert g2.distances == (10.0, 10.0, 0.0, 10.0, 0.0) and g2.hold_time == 30.0

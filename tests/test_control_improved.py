@@ -40,7 +40,7 @@ def test_kernel_equals_the_readable_law():
         r_i = TRIM.d_bar[i] + rng.normal(0, 1, 3)
         v_i, v_l = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
         r_l = r_i + TRIM.c_bar[i] + rng.normal(0, 0.5, 3)
-        ref_s = rng.normal(0, 1, 12)
+        ref_s = rng.normal(0, 1, 15)
         iota = rng.normal(0, 0.3, 3)
         u_k, d_k = sdc_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota, DESIGN.consts)
         u_r, d_r = sdc_force_reference(DESIGN, i, r_i, v_i, r_l, v_l, ref_s, iota)
@@ -208,7 +208,7 @@ def test_lead_puts_the_load_on_the_reference_under_constant_acceleration():
     """With the lead, a steady acceleration a across the plane asks the vehicles ahead of their
     slots by (h/g) a and no swing correction: the law's output is then ū + (M/2) a."""
     a = 0.3
-    ref_s = np.zeros(12)
+    ref_s = np.zeros(15)
     ref_s[6:9] = a * DESIGN.frame[:, 0]
     lead = DESIGN.h / G0 * a
     for i in range(2):
@@ -320,6 +320,7 @@ def _old_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     for k in range(3):
         na += c[N + k] * ref_s[6 + k]
         nj += c[N + k] * ref_s[9 + k]
+    ns = sum(c[N + k] * ref_s[12 + k] for k in range(3))
     lead, lead_dot = c[LEAD] * na, c[LEAD] * nj
     s, sd = lead, lead_dot
     for k in range(3):
@@ -329,7 +330,7 @@ def _old_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     for k in range(3):
         delta[k] = ref_s[k] + c[DBAR + 3 * i + k] + lead * c[N + k] - r_i[k]
         eps[k] = ref_s[3 + k] + lead_dot * c[N + k] - v_i[k]
-    sw = c[2] * sd + c[3] * s
+    sw = c[2] * sd + c[3] * s + c[LEAD] * ns
     u = np.empty(3)
     for p in range(3):
         a = ref_s[6 + p] + iota_i[p] + sw * c[N + p]
@@ -341,8 +342,9 @@ def _old_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
 
 def _old_update_kernel(gov, ref, dt, views, iota, taus, c):
     # the reference as given, its jerk over the period (the governor is a reference kind now)
-    ref_s = np.concatenate([ref[0], ref[1], ref[2], (ref[2] - gov[6:9]) / dt])
-    gov[6:9] = ref[2]
+    j = (ref[2] - gov[6:9]) / dt
+    ref_s = np.concatenate([ref[0], ref[1], ref[2], j, (j - gov[3:6]) / dt])
+    gov[6:9], gov[3:6] = ref[2], j
     u = np.empty((2, 3))
     for i in range(2):
         ri = views[0, i] + taus[0] * views[1, i]
@@ -393,9 +395,9 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
     dt = sc.sim.controller_dt
     g_old, g_new, g_into, g_pub, g_gov = (np.zeros(10) for _ in range(5))
     for g in (g_old, g_new, g_into, g_pub, g_gov):
-        g[0:3], g[3:6], g[6:9], g[9] = seq[0][0][0], seq[0][0][1], seq[0][0][2], 1.0
+        g[0:3], g[3:6], g[6:9], g[9] = seq[0][0][0], 0.0, seq[0][0][2], 1.0
     i_old, i_new, i_into = (np.zeros((2, 3)) for _ in range(3))
-    u_into, rs_into = np.empty((2, 3)), np.empty(12)
+    u_into, rs_into = np.empty((2, 3)), np.empty(15)
     n_chasing = 0
     for ref, views in seq:
         u_o, rs_o = _old_update_kernel(g_old, ref, dt, views, i_old, taus, c)

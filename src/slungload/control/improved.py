@@ -9,12 +9,12 @@ Per vehicle i, from its own view (own state fresh, the load's state over the lin
 formation frame F = [n, b, e_z] (n normal to the trim cable plane: the swing direction)::
 
     reference (r_s, v_s, a_s): the reference sample as given (any kind; the SDC never reshapes it),
-              j_s = (a_s(t) - a_s(t - dt))/dt its jerk over the last controller period
-    lead      ℓ = λ (h/g) n·a_s,  ℓ̇ = λ (h/g) n·j_s    the load trails its suspension by ℓ at a_s
+              j_s, p_s: its jerk and snap over the last controller periods (backward differences)
+    lead      ℓ = λ (h/g) n·a_s,  ℓ̇ = λ (h/g) n·j_s,  ℓ̈ = λ (h/g) n·p_s    the load trails its suspension by ℓ
     slot      δ_i = r_s + d̄_i + ℓ n - r_i,   ε_i = v_s + ℓ̇ n - v_i
     swing     s_i = n·(r_l - r_i - c̄_i) + ℓ,  ṡ_i = n·(v_l - v_i) + ℓ̇
     integral  ι̇_i = K_i δ_i,   |ι_i| <= integral_limit
-    a_i = a_s + K_p δ_i + K_d ε_i + ι_i + (k_s ṡ_i + k_q s_i) n
+    a_i = a_s + ℓ̈ n + K_p δ_i + K_d ε_i + ι_i + (k_s ṡ_i + k_q s_i) n
     u_i = ū_i + (M/2) a_i                                   (ThrustSetpoint, as the CTC's u_i)
 
 K_p, K_d, K_i are diagonal in F (``sdc.k_p`` etc., scaled by ``gains.kz_scale``). ū_i, d̄_i, c̄_i
@@ -32,7 +32,8 @@ K_p places the swing and CoG poles together (exact pole placement,
 ``slungload.control.tuning.place_sdc_gains``); the integral removes the thrust bias of the real
 rotors and, with K_p, a slow force (turbulence); the lead places the suspension points where the
 pendulum needs them for the load to follow the reference (the load is the flat output:
-x_p = x_l + (h/g) ẍ_l along n). How fast the reference accelerates across the cable plane is
+x_p = x_l + (h/g) ẍ_l along n; ℓ̈ completes its feed-forward, the acceleration the suspension
+points need to build the lead, without which the slot loop lags it). How fast the reference accelerates across the cable plane is
 the reference's business, not the controller's: a load accelerating at a hangs at atan(a/g)
 from the vertical whatever the controller does. The reference governor below (which this law
 once applied to every reference it was given) is a reference generator now,
@@ -298,11 +299,14 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     hm = c[_C_HALF_M]
     na = 0.0
     nj = 0.0
+    ns = 0.0
     for k in range(3):
         na += c[_C_N + k] * ref_s[6 + k]
         nj += c[_C_N + k] * ref_s[9 + k]
+        ns += c[_C_N + k] * ref_s[12 + k]
     lead = c[_C_LEAD] * na  # ℓ
     lead_dot = c[_C_LEAD] * nj  # ℓ̇
+    lead_dd = c[_C_LEAD] * ns  # ℓ̈
     s = lead
     sd = lead_dot
     cb = _C_CBAR + 3 * i
@@ -319,7 +323,7 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     e0 = ref_s[3] + lead_dot * c[_C_N] - v_i[0]  # ε_i
     e1 = ref_s[4] + lead_dot * c[_C_N + 1] - v_i[1]
     e2 = ref_s[5] + lead_dot * c[_C_N + 2] - v_i[2]
-    sw = c[_C_KS] * sd + c[_C_KQ] * s
+    sw = c[_C_KS] * sd + c[_C_KQ] * s + lead_dd
     ub = _C_UBAR + 3 * i
     u0 = c[ub] + hm * _law_row(c, 0, ref_s[6] + iota_i[0] + sw * c[_C_N], d0, d1, d2, e0, e1, e2)
     u1 = c[ub + 1] + hm * _law_row(c, 1, ref_s[7] + iota_i[1] + sw * c[_C_N + 1], d0, d1, d2, e0, e1, e2)
@@ -331,7 +335,7 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
 def sdc_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     """u_i [N] and the slot error δ_i [m] of the SDC law for vehicle i (0 or 1).
 
-    ``ref_s`` (12,) is the governor's (r_s, v_s, a_s, j_s); ``iota_i`` (3,) the integral term
+    ``ref_s`` (15,) is the reference's (r_s, v_s, a_s, j_s, p_s); ``iota_i`` (3,) the integral term
     [m/s^2]; r_l, v_l the (predicted) load state. See the module docstring for the law.
     """
     u, delta = _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c)
@@ -342,14 +346,15 @@ def sdc_force_reference(design: SDCDesign, i: int, r_i, v_i, r_l, v_l, ref_s, io
     """Readable numpy transcription of the SDC law (tests hold the kernel equal to it)."""
     g, trim = design.gains, design.trim
     n = design.frame[:, 0]
-    r_s, v_s, a_s, j_s = ref_s[0:3], ref_s[3:6], ref_s[6:9], ref_s[9:12]
+    r_s, v_s, a_s, j_s, p_s = ref_s[0:3], ref_s[3:6], ref_s[6:9], ref_s[9:12], ref_s[12:15]
     lead = g.lead * (design.h / G0) * (n @ a_s)  # ℓ: the load trails its suspension by ℓ
     lead_dot = g.lead * (design.h / G0) * (n @ j_s)
+    lead_dd = g.lead * (design.h / G0) * (n @ p_s)
     delta = r_s + trim.d_bar[i] + lead * n - r_i
     eps = v_s + lead_dot * n - v_i
     s = n @ (r_l - r_i - trim.c_bar[i]) + lead
     s_dot = n @ (v_l - v_i) + lead_dot
-    a = a_s + design.K_p @ delta + design.K_d @ eps + iota_i + (g.k_swing * s_dot + g.k_swing_p * s) * n
+    a = a_s + design.K_p @ delta + design.K_d @ eps + iota_i + (g.k_swing * s_dot + g.k_swing_p * s + lead_dd) * n
     return trim.u_bar[i] + 0.5 * design.M * a, delta
 
 
@@ -395,20 +400,24 @@ def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_
 
 @njit(cache=True, inline="always")
 def _reference_into(state, ref, dt, out):
-    """(r_s, v_s, a_s, j_s) of the reference rows ref (3, 3) = r_r, v_r, a_r into ``out`` (12,):
-    the sample itself and j_s = (a_r - a_prev)/dt, a_prev kept in state[6:9] (updated)."""
+    """(r_s, v_s, a_s, j_s, p_s) of the reference rows ref (3, 3) = r_r, v_r, a_r into ``out``
+    (15,): the sample itself, j_s = (a_r - a_prev)/dt and p_s = (j_s - j_prev)/dt, a_prev and
+    j_prev kept in state[6:9] and state[3:6] (updated)."""
     for k in range(3):
+        j = (ref[2, k] - state[6 + k]) / dt
         out[k] = ref[0, k]
         out[3 + k] = ref[1, k]
         out[6 + k] = ref[2, k]
-        out[9 + k] = (ref[2, k] - state[6 + k]) / dt
+        out[9 + k] = j
+        out[12 + k] = (j - state[3 + k]) / dt
         state[6 + k] = ref[2, k]
+        state[3 + k] = j
 
 
 @njit(cache=True, inline="always")
 def sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s):
     """:func:`sdc_update_kernel` without allocation: writes u (2, 3) [N] and the reference as
-    the law uses it, (r_s, v_s, a_s, j_s) ref_s (12,), into the caller's arrays."""
+    the law uses it, (r_s, v_s, a_s, j_s, p_s) ref_s (15,), into the caller's arrays."""
     _reference_into(gov, ref, dt, ref_s)
     _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, dt, taus[0], taus[1], c, u)
 
@@ -424,7 +433,7 @@ def sdc_update_kernel(gov, ref, dt, views, iota, taus, c):
     into caller-provided arrays.
     """
     u = np.empty((2, 3))
-    ref_s = np.empty(12)
+    ref_s = np.empty(15)
     sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s)
     return u, ref_s
 
@@ -463,7 +472,7 @@ class SwingDampingController:
         self.iota = np.zeros((2, 3))  # integral terms [m/s^2]
         self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None
-        self.ref_s = np.zeros(12)  # (r, v, a, j) the law used at the last update (written in place)
+        self.ref_s = np.zeros(15)  # (r, v, a, j, p) the law used at the last update (written in place)
         self.alpha = np.zeros((2, 3))  # recorded by the loops; the SDC has no α
         self._ref = np.zeros((3, 3))  # r_r, v_r, a_r
         self._views = np.zeros((4, 2, 3))  # per vehicle: own r, own v, load r, load v
@@ -475,7 +484,7 @@ class SwingDampingController:
         rb[0], rb[1], rb[2] = ref.r, ref.v, ref.a
         if self._t_prev is None:
             dt = self.dt_nominal
-            self.gov[0:3], self.gov[3:6], self.gov[6:9], self.gov[9] = rb[0], rb[1], rb[2], 1.0  # j_s = 0 first
+            self.gov[0:3], self.gov[3:6], self.gov[6:9], self.gov[9] = rb[0], 0.0, rb[2], 1.0  # j_s = p_s = 0 first
         else:
             dt = float(t - self._t_prev)
             if not dt > 0.0:

@@ -33,10 +33,15 @@ its reference.
 
     - acceleration across the plane ≤ A (along the segment A/|n·u|, u its direction), and the
       vehicles' own limits (MPC_ACC_HOR, MPC_XY_CRUISE, the vertical ones) on the whole;
-    - snap ≤ S = (g/h)(a_v/|n·u| - A_u), a_v = MPC_ACC_HOR: the reference point's acceleration
-      across the plane is n·u (ẍ_l + (h/g) x_l⁗), so this keeps it within the vehicles'
-      acceleration limit although it leads the load;
-    - jerk J = A_u / t_j with t_j = sqrt(A_u / S): the profile is a time-optimal jerk-limited
+    - snap ≤ S = q (g/h) A_u, q = ``reference.lead_acc_ratio``: the reference point's
+      acceleration across the plane is n·u (ẍ_l + (h/g) x_l⁗), so the lead adds at most q A to
+      it: the suspension points accelerate by at most (1 + q) A (and never beyond MPC_ACC_HOR,
+      which caps S at (g/h)(MPC_ACC_HOR/|n·u| - A_u));
+    - jerk J = A_u / t_j with t_j = sqrt(A_u / S) = sqrt(h / (g q)). With the default q = 1,
+      t_j = sqrt(h/g) = 1/ω_p, the pendulum's own time scale: J = A ω_p and S = A ω_p², so the
+      planned swing ζ = atan(ẍ/g) never turns faster than a free pendulum swinging at the bound
+      (|ζ̇| ≤ ω_p ζ_max, |ζ̈| ≤ ω_p² ζ_max). A larger q is faster (the move costs about 3 t_j
+      over the bound) and asks the vehicles for sharper accelerations. The profile is a time-optimal jerk-limited
       S-curve (:class:`~slungload.control.reference.SCurve`, jerk J, acceleration A_u, speed
       MPC_XY_CRUISE) averaged over a sliding window of width t_j (x_l(t) = (1/t_j) ∫ s over
       [t - t_j, t]), and averaged once more over t_j: averaging keeps the bounds on |ẋ|, |ẍ|,
@@ -199,7 +204,7 @@ def _twice_averaged_crackle(curve: SCurve, window: float) -> tuple[np.ndarray, n
 
 
 def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
-                 pendulum_lead: bool = True, g: float = G0) -> SegmentPlan:
+                 pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, g: float = G0) -> SegmentPlan:
     """The swing-limited plan of one rest-to-rest segment (see the module docstring).
 
     Parameters
@@ -210,6 +215,7 @@ def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
     zeta_max_deg : float  bound on the swing [deg]
     px4 : PX4Params  the vehicles' limits (MPC_XY_CRUISE, MPC_ACC_HOR, MPC_JERK_AUTO, vertical)
     pendulum_lead : bool  the reference point leads the load by (h/g) ẍ across the plane
+    lead_acc_ratio : float  q: the lead adds at most q A to the suspension points' acceleration
     """
     p0 = np.array(p0, dtype=float)
     p1 = np.array(p1, dtype=float)
@@ -222,8 +228,9 @@ def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
     A = g * math.tan(math.radians(zeta_max_deg))  # the load's acceleration bound across the plane
     if across > _MIN_ACROSS:
         accel = min(a_px4, A / across)
-        snap = (g / depth) * (px4.MPC_ACC_HOR / across - accel)
-        if not snap > 0:
+        room = (g / depth) * (px4.MPC_ACC_HOR / across - accel)
+        snap = min(lead_acc_ratio * (g / depth) * accel, room)
+        if not room > 0:
             raise ScenarioError("reference.zeta_max_deg", zeta_max_deg,
                                 f"the load's acceleration bound {accel * across:.3g} m/s^2 leaves no margin below "
                                 f"px4.MPC_ACC_HOR = {px4.MPC_ACC_HOR:g} m/s^2 for the pendulum lead")
@@ -317,7 +324,7 @@ class Shaper:
     def plan(self, p0, p1) -> SegmentPlan:
         """The swing-limited plan of p0 -> p1 (kind 'swing-limited')."""
         return plan_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
-                            self.spec.pendulum_lead)
+                            self.spec.pendulum_lead, self.spec.lead_acc_ratio)
 
     def tabulate(self, p0, p1) -> tuple[float, np.ndarray]:
         if self.spec.kind == "swing-limited":

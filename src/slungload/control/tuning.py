@@ -147,7 +147,7 @@ def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6
 
         design = SDCDesign.from_scenario(sc, gains)
         c = design.consts
-        ref_s = np.concatenate([r_ref, np.zeros(9)])
+        ref_s = np.concatenate([r_ref, np.zeros(12)])
 
         def law(i, x, iota=np.zeros(3)):
             rv, vv, rl, vl = _view_states(x)

@@ -7,7 +7,8 @@ For each controller (VC, CTC, SDC) and each reference family
 - ``quintic``: minimum-jerk moves of ``reference.duration`` over a range of durations;
 - ``px4``: PX4's jerk-limited auto-mode profile over a range of limits (MPC_ACC_HOR = a,
   MPC_JERK_AUTO = 2 a [1/s]);
-- ``swing-limited``: the planner of control/shaping.py over a range of swing bounds ζ_plan;
+- ``swing-limited``: the planner of control/shaping.py over a range of swing bounds ζ_plan and
+  lead ratios q (``reference.lead_acc_ratio``: how sharply the vehicles may lead the load);
 - ``sdc-governor``: the SDC's own governed step (one point: the default budgets), the reference
   the old "SDC vs VC" headline gave the SDC alone,
 
@@ -51,17 +52,19 @@ MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "sdc-governor": "D"
 SWEEP = {
     "quintic": (8.0, 10.0, 12.0, 14.0, 16.0, 20.0),  # duration [s]
     "px4": (0.2, 0.3, 0.45, 0.7, 1.2, 3.0),  # MPC_ACC_HOR [m/s^2], MPC_JERK_AUTO = 2 a
-    "swing-limited": (1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0),  # ζ_plan [deg]
+    # (ζ_plan [deg], q = reference.lead_acc_ratio): q = 1 moves the swing no faster than a free
+    # pendulum at the bound; larger q is faster and sharper (control/shaping.py)
+    "swing-limited": tuple((z, q) for q in (1.0, 3.0, 8.0) for z in (1.25, 1.5, 1.75, 1.9, 2.0, 2.5)),
     "sdc-governor": (0.0,),  # the default budgets (one point)
 }
-QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": (1.5,), "sdc-governor": ()}
+QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "sdc-governor": ()}
 
 
 @dataclass(frozen=True)
 class Point:
     controller: str
     family: str
-    value: float
+    value: object  # the family's parameter (a duration, a limit, or (ζ_plan, q))
     label: str  # the reference, in words
     status: str
     t_m: float
@@ -79,7 +82,7 @@ def reference_label(family: str, value: float) -> str:
     if family == "px4":
         return f"px4 a={value:g} m/s^2 j={2 * value:g} m/s^3"
     if family == "swing-limited":
-        return f"swing-limited {value:g} deg"
+        return f"swing-limited {value[0]:g} deg q={value[1]:g}"
     return "sdc-governor (step)"
 
 
@@ -90,7 +93,8 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     if family == "px4":
         return {"reference.kind": "px4", "px4.MPC_ACC_HOR": float(value), "px4.MPC_JERK_AUTO": 2.0 * float(value)}
     if family == "swing-limited":
-        over = {"reference.kind": "swing-limited", "reference.zeta_max_deg": float(value)}
+        over = {"reference.kind": "swing-limited", "reference.zeta_max_deg": float(value[0]),
+                "reference.lead_acc_ratio": float(value[1])}
         if controller == "sdc":
             over["reference.pendulum_lead"] = False  # the SDC adds the lead itself (sdc.lead)
         return over
@@ -107,7 +111,8 @@ def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS) 
         for family, values in sweep.items():
             for value in values:
                 over = overrides_for(family, value, ctrl)
-                tag = f"{family}-{value:g}".replace(".", "p")
+                v = "-".join(f"{x:g}" for x in value) if isinstance(value, tuple) else f"{value:g}"
+                tag = f"{family}-{v}".replace(".", "p")
                 out.append((family, value, RunPlan(scenario, ctrl, "step", "hifi", None,
                                                    tuple(sorted(over.items())), tag)))
     return out
@@ -184,7 +189,7 @@ def fly_frontier(scenario: str, workers: int = 2, quick: bool = False, progress=
     points = []
     for (family, value, plan), rec in zip(items, records):
         ind = rec.indicators
-        points.append(Point(plan.variant, family, float(value), reference_label(family, value), rec.status,
+        points.append(Point(plan.variant, family, value, reference_label(family, value), rec.status,
                             float(ind.get("t_m", math.nan)), float(ind.get("zeta_max", math.nan)),
                             float(ind.get("I_zeta", math.nan))))
     return points

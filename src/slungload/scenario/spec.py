@@ -553,6 +553,7 @@ class ReferenceSpec:
     base: str = "step"  # the profile the 'sdc-governor' kind shapes: step | quintic | px4
     zeta_max_deg: float = 2.0  # 'swing-limited': bound on the load's swing across the cable plane [deg]
     pendulum_lead: bool = True  # 'swing-limited': the reference point leads the load by (h/g) a (False: the load's path)
+    lead_acc_ratio: float = 1.0  # 'swing-limited': q, the lead may add q g tan(zeta_max) to the suspension points' acceleration [-]
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -565,6 +566,7 @@ class ReferenceSpec:
         _choice(self, "kind", {"step", "quintic", "px4", "sdc-governor", "swing-limited"})
         _choice(self, "base", {"step", "quintic", "px4"})
         _num(self, "zeta_max_deg", positive=True, hi=30.0)
+        _num(self, "lead_acc_ratio", positive=True, hi=100.0)
         if not isinstance(self.pendulum_lead, (bool, np.bool_)):
             raise ScenarioError("reference.pendulum_lead", self.pendulum_lead, "expected true or false")
         _num(self, "t_start", nonneg=True)

@@ -218,7 +218,7 @@ def _sdc_state(sc: Scenario, link: LinkParams) -> tuple:
     another controller (the loops never read them then; one type, one compilation)."""
     if sc.controller != "sdc":
         return (np.zeros(1), np.zeros(10), np.zeros((2, 3)), np.zeros(2), np.zeros((3, 3)), np.zeros((4, 2, 3)),
-                np.full(1, math.nan), np.zeros(12))
+                np.full(1, math.nan), np.zeros(15))
     ctrl = SwingDampingController(sc, link=link)
     ctrl.reset()
     return (np.array(ctrl.design.consts, dtype=float), ctrl.gov.copy(), ctrl.iota.copy(),

@@ -134,7 +134,7 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
     state handling.
 
     sdc = (consts, gov (10,), iota (2, 3), taus (2,), ref (3, 3), views (4, 2, 3), t_prev (1,),
-    ref_s (12,)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
+    ref_s (15,)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
     ``_ref``, ``_views``, ``_t_prev`` with NaN for None, ``ref_s``); gov, iota, t_prev, ref_s
     advance in place.
     """
@@ -147,7 +147,7 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
         dt = dt_nominal
         for k in range(3):
             gov[k] = ref[0, k]
-            gov[3 + k] = ref[1, k]
+            gov[3 + k] = 0.0
             gov[6 + k] = ref[2, k]
         gov[9] = 1.0
     else:

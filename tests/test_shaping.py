@@ -239,3 +239,21 @@ def test_best_under_the_bound_and_the_scenarios_geometry():
     assert g1.t_m_floor(2.0) == pytest.approx(5.0 + swing_bound_time(15.0, 2.0))
     g2 = scenario_geometry(load_scenario("tc2"))
     assert g2.distances == (10.0, 10.0, 0.0, 10.0, 0.0) and g2.hold_time == 30.0
+
+
+def test_frontier_json_has_the_issues_keys(capsys):
+    """`slungload frontier tc1 --quick --json`: one entry per controller, the issue's keys only."""
+    import json
+
+    from slungload.cli import main
+
+    assert main(["frontier", "tc1", "--quick", "--json", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"zeta_max_deg", "bound_s", "best"}
+    assert out["zeta_max_deg"] == 2.0 and out["bound_s"] == pytest.approx(swing_bound_time(15.0, 2.0))
+    assert [b["controller"] for b in out["best"]] == ["vc", "ctc", "sdc"]
+    for b in out["best"]:
+        assert set(b) == {"controller", "reference", "t_m", "zeta_max", "I_zeta"}
+        if b["t_m"] is not None:
+            # never beats the physical floor (2 % for the 0.25 t_m criterion and the load's drag)
+            assert b["zeta_max"] <= 2.0 and b["t_m"] >= 5.0 + 0.98 * out["bound_s"]

@@ -145,6 +145,7 @@ class Geometry:
 
     distances: tuple  # D_k across the plane per segment [m]
     hold_time: float  # time before/around the moves that no move can save [s]
+    in_plane_time: float = 0.0  # [s] the segments within the cable plane at the PX4 limits (not in the bound)
 
     def move_bound(self, zeta_deg: float) -> float:
         return float(sum(swing_bound_time(d, zeta_deg) for d in self.distances))
@@ -169,8 +170,12 @@ def scenario_geometry(sc) -> Geometry:
     spec = sc.reference
     wps = np.asarray(spec.waypoints, dtype=float).reshape(-1, 3)
     if wps.shape[0]:
+        from slungload.control.reference import SCurve, px4_segment_limits
+
         d = tuple(abs(float(n @ (b - a))) for a, b in zip(wps[:-1], wps[1:]))
-        return Geometry(d, spec.t_start + spec.waypoint_hold * wps.shape[0])
+        plane = sum(SCurve(float(np.linalg.norm(b - a)), *px4_segment_limits(a, b, sc.px4)).duration
+                    for a, b, dk in zip(wps[:-1], wps[1:], d) if dk == 0.0)
+        return Geometry(d, spec.t_start + spec.waypoint_hold * wps.shape[0], plane)
     return Geometry((abs(float(n @ np.asarray(spec.offset, dtype=float))),), spec.t_start)
 
 
@@ -264,15 +269,21 @@ def _text(points, geometry, scenario, zeta_max) -> str:
     lines.append(f"  holds and hover no move can save: {geometry.hold_time:g} s; moves across the cable plane: "
                  + ", ".join(f"{d:g} m" for d in geometry.distances))
     for z in sorted({1.0, 2.0, 3.0} | ({zeta_max} if zeta_max else set())):
+        per = ", ".join(f"{swing_bound_time(d, z):.2f}" for d in geometry.distances)
         lines.append(f"  bound at ζ_max = {z:g}°: moves {geometry.move_bound(z):.2f} s "
-                     f"(2·sqrt(D/(g·tan ζ)) per move), t_m ≥ {geometry.t_m_floor(z):.2f} s")
+                     f"(2·sqrt(D/(g·tan ζ)) per move: {per}), t_m ≥ {geometry.t_m_floor(z):.2f} s")
+    if geometry.in_plane_time:
+        lines.append(f"  (the moves within the cable plane are free in that bound; at the PX4 limits "
+                     f"MPC_XY_CRUISE/ACC_HOR/JERK_AUTO they take {geometry.in_plane_time:.2f} s more)")
     lines.append(f"  {'controller':<5} {'reference':<34} {'status':<7} {'t_m [s]':>8} {'max ζ [°]':>9} {'I_ζ [° s]':>9}")
     for p in points:
         lines.append(f"  {LABELS[p.controller]:<5} {p.label:<34} {p.status:<7} {p.t_m:8.2f} {p.zeta_max:9.3f} "
                      f"{p.I_zeta:9.2f}")
     if zeta_max is not None:
         floor = geometry.t_m_floor(zeta_max)
-        lines.append(f"Fastest t_m with max ζ ≤ {zeta_max:g}° (t_m floor {floor:.2f} s):")
+        extra = (f", {floor + geometry.in_plane_time:.2f} s with the in-plane moves at the PX4 limits"
+                 if geometry.in_plane_time else "")
+        lines.append(f"Fastest t_m with max ζ ≤ {zeta_max:g}° (t_m floor {floor:.2f} s{extra}):")
         for ctrl in CONTROLLERS:
             b = best_under(points, ctrl, zeta_max)
             lines.append(f"  {LABELS[ctrl]:<5} " + (f"{b.t_m:.2f} s ({b.label}; max ζ {b.zeta_max:.3f}°, "

@@ -5,7 +5,7 @@ the CTC (31)-(38) shows (docs/reproduction.md): in the coupled loop the CoG has 
 position stiffness, the out-of-plane swing is nearly undamped, the cancellation of the stiff
 cable force from link-delayed positions destabilises the loop, and there is no integral action.
 
-Per vehicle i, from its own view (own state fresh, the load's state over the link), with the
+Per vehicle i, from its own view (own state fresh, the load's state on board or over the link), with the
 formation frame F = [n, b, e_z] (n normal to the trim cable plane: the swing direction)::
 
     reference (r_s, v_s, a_s): the reference sample as given (any kind; the SDC never reshapes it),
@@ -33,12 +33,15 @@ K_p places the swing and CoG poles together (exact pole placement,
 rotors and, with K_p, a slow force (turbulence); the lead places the suspension points where the
 pendulum needs them for the load to follow the reference (the load is the flat output:
 x_p = x_l + (h/g) ẍ_l along n; ℓ̈ completes its feed-forward, the acceleration the suspension
-points need to build the lead, without which the slot loop lags it). How fast the reference accelerates across the cable plane is
-the reference's business, not the controller's: a load accelerating at a hangs at atan(a/g)
-from the vertical whatever the controller does. The reference governor below (which this law
-once applied to every reference it was given) is a reference generator now,
-``reference.kind = "sdc-governor"`` (control/shaping.py), that any controller can fly. The load's state arrives ``link.delay`` late; it is predicted
-forward with its velocity.
+points need to build the lead, without which the slot loop lags it). How fast the reference
+accelerates across the cable plane is the reference's business, not the controller's: a load
+accelerating at a hangs at atan(a/g) from the vertical whatever the controller does. The
+reference governor below (which this law once applied to every reference it was given) is a
+reference generator now, ``reference.kind = "sdc-governor"`` (control/shaping.py), that any
+controller can fly. When the load's state arrives ``link.delay`` late (it is sent
+over the link, ``sensors.payload_source = "link"``, or the whole view is late, ``link.mode =
+"uniform"``) it is predicted forward with its velocity; sensed on board in 'peers' mode it is
+fresh and used as it is.
 """
 from __future__ import annotations
 
@@ -451,8 +454,9 @@ class SwingDampingController:
     scenario : Scenario  the design scenario (trim, masses, gains ``scenario.sdc``)
     gains : ImprovedGains, optional  override ``scenario.sdc``
     link : LinkParams, optional  the delay the views carry (default ``scenario.link``); with
-        ``gains.predict`` the load's state (and in 'uniform' mode the own state too) is predicted
-        forward by ``link.delay`` with its velocity
+        ``gains.predict`` the load's state, when it is late (sent over the link,
+        ``sensors.payload_source = "link"``, or 'uniform' mode), and in 'uniform' mode the own
+        state too, are predicted forward by ``link.delay`` with their velocities
     kz_scale : float, optional  override ``scenario.gains.kz_scale``
     """
 
@@ -462,8 +466,10 @@ class SwingDampingController:
         self.design = SDCDesign.from_scenario(scenario, gains, kz_scale)
         link = scenario.link if link is None else link
         g = self.design.gains
-        self.tau_load = float(link.delay) if g.predict else 0.0
-        self.tau_own = self.tau_load if link.mode == "uniform" else 0.0
+        tau = float(link.delay) if g.predict else 0.0
+        uniform = link.mode == "uniform"
+        self.tau_load = tau if (uniform or scenario.sensors.payload_source == "link") else 0.0
+        self.tau_own = tau if uniform else 0.0
         self.dt_nominal = float(scenario.sim.controller_dt)
         self.reset()
 

@@ -222,6 +222,8 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     for ctrl in CONTROLLERS:
         pts = [p for p in points if p.controller == ctrl and p.usable]
         if not pts:
+            if any(p.controller == ctrl for p in points):
+                ax1.plot([], [], color=COLORS[ctrl], lw=1.8, label=f"{LABELS[ctrl]}: no run reached t_m")
             continue
         for fam, mk in MARKERS.items():
             sel = [p for p in pts if p.family == fam]
@@ -240,6 +242,9 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     tf = np.array([geometry.t_m_floor(zz) for zz in z])
     keep = tf <= t_hi * 1.05
     ax1.plot(tf[keep], z[keep], "k--", lw=1.2, label="physical bound t_hold + Σ 2√(D/(g tan ζ))")
+    if geometry.in_plane_time:
+        ax1.plot(tf[keep] + geometry.in_plane_time, z[keep], "k:", lw=1.0,
+                 label=f"+ in-plane moves at the PX4 limits ({geometry.in_plane_time:.1f} s)")
     tt = np.linspace(geometry.hold_time + 1.0, t_hi * 1.05, 300)
     ax2.plot(tt, geometry.I_zeta_floor(tt), "k--", lw=1.2, label="I_ζ ≥ 2(Σ√D)²/(g (t_m - t_hold))")
     if zeta_max is not None:
@@ -249,10 +254,13 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     ax1.set_ylabel("max ζ [deg]")
     ax2.set_xlabel("t_m [s]")
     ax2.set_ylabel("I_ζ [deg s]")
-    ymax1 = max([p.zeta_max for p in points if p.usable] + [1.0])
-    ax1.set_ylim(0, min(ymax1 * 1.1, 15.0))
-    ymax2 = max([p.I_zeta for p in points if p.usable] + [1.0])
-    ax2.set_ylim(0, min(ymax2 * 1.1, 400.0))
+    # zoom on the fronts: from the 8° floor to past the slowest move near 1° (far outliers clipped)
+    x_lo, x_hi = geometry.t_m_floor(8.0) - 1.0, geometry.t_m_floor(0.8) + 0.25 * geometry.t_m_floor(0.8)
+    for ax in (ax1, ax2):
+        ax.set_xlim(x_lo, x_hi)
+    ax1.set_ylim(0, 8.0)
+    near = [p.I_zeta for p in points if p.usable and x_lo <= p.t_m <= x_hi and p.zeta_max <= 8.0]
+    ax2.set_ylim(0, 1.2 * max(near + [1.0]))
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)

@@ -12,6 +12,7 @@ Derived quantities (M, Sigma, inertia inverse, body-frame positions) are compute
 """
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -20,6 +21,11 @@ from typing import Any
 import numpy as np
 
 G0 = 9.80665  # standard gravity [m/s^2]
+SEED_MAX = 2**53  # sim.seed: the largest whole number float holds exactly
+MAX_STEPS = 1e9  # plant steps of one run (t_final / dt)
+MAX_RECORDED_SAMPLES = 5e6  # recorded samples of one run (~0.8 kB each in the hi-fi log: ~4 GB)
+STEP_STIFFNESS_MAX = 100.0  # |lambda| dt of the stiffest cable mode: beyond, RK4 overflows within steps
+CABLE_LENGTH_MAX = 1000.0  # [m]: beyond this the massless cable (Table 1's model) is not a cable
 
 
 class ScenarioError(ValueError):
@@ -32,6 +38,14 @@ class ScenarioError(ValueError):
         super().__init__(f"{field_name} = {value!r}: {reason}")
 
 
+class CannotHoverError(ScenarioError):
+    """No hover exists for this scenario (no trim, no rotor speed, hover thrust out of range).
+
+    A ScenarioError where it is raised; ``slungload.sim.run`` turns it into a run that ends
+    ``cannot_hover`` before its first step.
+    """
+
+
 # --------------------------------------------------------------------------- helpers
 def _set(obj, name, value):
     object.__setattr__(obj, name, value)
@@ -42,7 +56,7 @@ def _vec(obj, name: str, n: int) -> np.ndarray:
     raw = getattr(obj, name)
     try:
         arr = np.array(raw, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ScenarioError(name, raw, f"expected {n} numbers") from None
     if arr.size == 1 and n > 1:
         arr = np.full(n, float(arr[0]))
@@ -59,7 +73,10 @@ def _num(obj, name: str, *, positive=False, nonneg=False, lo=None, hi=None, inte
     raw = getattr(obj, name)
     if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)):
         raise ScenarioError(name, raw, "expected a number")
-    val = float(raw)
+    try:
+        val = float(raw)
+    except OverflowError:  # an integer beyond the float range (a 400-digit TOML integer)
+        raise ScenarioError(name, f"{str(raw)[:20]}... ({len(str(raw))} digits)", "too large for a float") from None
     if not math.isfinite(val):
         raise ScenarioError(name, raw, "must be finite")
     if integer:
@@ -80,7 +97,11 @@ def _num(obj, name: str, *, positive=False, nonneg=False, lo=None, hi=None, inte
 
 def _choice(obj, name: str, choices):
     raw = getattr(obj, name)
-    if raw not in choices:
+    try:
+        known = raw in choices
+    except TypeError:  # unhashable (a list or table where a word belongs)
+        known = False
+    if not known:
         raise ScenarioError(name, raw, f"must be one of {sorted(choices)}")
     return raw
 
@@ -332,7 +353,7 @@ class ImprovedGains:
             raw = getattr(self, nm)
             try:
                 arr = np.array(raw, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ScenarioError(f"sdc.{nm}", raw, "expected 3 numbers") from None
             if arr.size == 1:
                 arr = np.full(3, float(arr[0]))
@@ -624,7 +645,7 @@ class ReferenceSpec:
         wp = self.waypoints
         try:
             arr = np.array(wp, dtype=float).reshape(-1, 3) if len(wp) else np.zeros((0, 3))
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ScenarioError("reference.waypoints", wp, "expected a list of [x, y, z]") from None
         if not np.all(np.isfinite(arr)):
             raise ScenarioError("reference.waypoints", wp, "must be finite")
@@ -645,7 +666,7 @@ class InitialState:
             raw = getattr(self, nm)
             try:
                 arr = np.array(raw, dtype=float)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]") from None
             if arr.ndim != 2 or arr.shape[1] != 3:
                 raise ScenarioError(f"initial.{nm}", raw, "expected a list of [x, y, z]")
@@ -679,6 +700,9 @@ class SimSettings:
         _num(self, "dt", positive=True, hi=0.1)
         _num(self, "controller_dt", positive=True, hi=1.0)
         _num(self, "t_final", positive=True)
+        if isinstance(self.seed, (int, float, np.integer, np.floating)) and not isinstance(self.seed, bool) \
+                and abs(self.seed) > SEED_MAX:  # refused, not rounded: float holds whole numbers exactly only to 2**53
+            raise ScenarioError("sim.seed", self.seed, f"must be at most 2**53 = {SEED_MAX}")
         _num(self, "seed", integer=True, nonneg=True)
         _num(self, "record_every", integer=True, positive=True)
         _choice(self, "alpha_solver", {"lm", "newton"})
@@ -689,6 +713,15 @@ class SimSettings:
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ScenarioError("sim.controller_dt", self.controller_dt,
                                 f"must be a whole multiple of sim.dt = {self.dt}")
+        steps = self.t_final / self.dt  # bounds before any allocation: the log is preallocated
+        if steps > MAX_STEPS:
+            raise ScenarioError("sim.t_final", self.t_final, f"t_final / dt = {steps:.3g} plant steps exceeds the "
+                                f"limit {MAX_STEPS:.0e}; shorten t_final")
+        if steps / self.record_every > MAX_RECORDED_SAMPLES:
+            raise ScenarioError("sim.t_final", self.t_final,
+                                f"t_final / (dt record_every) = {steps / self.record_every:.3g} recorded samples "
+                                f"exceeds the memory limit {MAX_RECORDED_SAMPLES:.0e} (a hi-fi sample is ~0.8 kB); "
+                                "raise sim.record_every or shorten t_final")
 
 
 # --------------------------------------------------------------------------- scenario
@@ -722,6 +755,8 @@ class Scenario:
     def __post_init__(self):
         _choice(self, "model", {"pointmass", "hifi"})
         _choice(self, "controller", {"ctc", "vc", "sdc"})
+        _check_name(self.name)
+        check_plausible(self)
         a = np.hypot(self.formation.a[0], self.formation.a[1])
         if a >= 2 * self.cable.length:
             raise ScenarioError("formation.a", self.formation.a.tolist(),
@@ -757,3 +792,61 @@ class Scenario:
         from slungload.scenario.loader import apply_overrides
 
         return apply_overrides(self, changes)
+
+
+# --------------------------------------------------------------------------- plausibility
+_NAME_BAD = set('/\\\0') | {chr(c) for c in range(32)}
+
+
+def _check_name(name: str) -> None:
+    """A scenario name becomes part of file names (``run --out``): one plain path component."""
+    if not name or name.startswith(".") or any(ch in _NAME_BAD for ch in name) or len(name) > 128:
+        raise ScenarioError("name", name, "expected a plain name (no '/', '\\', control characters or leading "
+                                          "'.', at most 128 characters): it names output files")
+
+
+def check_plausible(sc: "Scenario") -> None:
+    """Physical plausibility of a whole scenario, with the limit named in the message.
+
+    * the team can lift itself and the load (hi-fi plant, whose rotors saturate; the point-mass
+      plant applies any force): (2 m + m_l) g below the total full-throttle thrust of the
+      quadratic control model, sum_j kT_j omega_max^2 per vehicle (Sec. 3.1);
+    * the cable can hold the load: its static stretch m_l g / (2 K) stays below its length;
+    * the cable is a cable: L <= CABLE_LENGTH_MAX;
+    * the plant's RK4 step can at least start on the stiffest cable mode (the load against the
+      two vehicles, omega^2 = K (2/m_l + 1/m), damping C (2/m_l + 1/m)): |lambda| dt <= 100.
+      RK4 is stable to |lambda| dt ~ 2.8; between the two a run is allowed and ends
+      ``diverged`` (a typed end, its log kept), beyond it would overflow within a few steps,
+      a refusal rather than a flight.
+    """
+    m, ml, nv = sc.vehicle.mass, sc.payload.mass, sc.initial.r_vehicles.shape[0]
+    K, C, L = sc.cable.stiffness, sc.cable.damping, sc.cable.length
+    if L > CABLE_LENGTH_MAX:
+        raise ScenarioError("cable.length", L, f"must be at most {CABLE_LENGTH_MAX:g} m (a massless cable)")
+    n_up = float(np.sum(sc.rotor_layout.upper))
+    thrust_max = (n_up * sc.rotor.kT_up + (8 - n_up) * sc.rotor.kT_down) * sc.motor.omega_max ** 2  # per vehicle [N]
+    weight = (nv * m + ml) * G0
+    if sc.model == "hifi" and not weight < nv * thrust_max:  # the point-mass plant's thrust is unbounded
+        if not nv * m * G0 < nv * thrust_max:
+            raise ScenarioError("vehicle.mass", m, f"a vehicle cannot lift itself: m g = {m * G0:.4g} N exceeds its "
+                                                   f"full-throttle thrust {thrust_max:.4g} N (kT omega_max^2 summed "
+                                                   "over the rotors, Sec. 3.1)")
+        raise ScenarioError("payload.mass", ml,
+                            f"the team cannot lift it: weight (2 m + m_l) g = {weight:.4g} N exceeds the full-throttle "
+                            f"thrust {nv * thrust_max:.4g} N (kT omega_max^2 summed over the rotors, Sec. 3.1); the "
+                            f"heaviest payload is {nv * thrust_max / G0 - nv * m:.4g} kg")
+    stretch = ml * G0 / (2.0 * K)
+    if not stretch < L:
+        raise ScenarioError("cable.stiffness", K, f"the cable cannot hold the load: static stretch m_l g / (2 K) = "
+                                                  f"{stretch:.4g} m exceeds its length L = {L:g} m")
+    inv_mu = 2.0 / ml + 1.0 / m
+    w2, c = K * inv_mu, C * inv_mu  # x'' + c x' + w2 x = 0: lambda = (-c +- sqrt(c^2 - 4 w2)) / 2
+    dt = sc.sim.dt
+    lam_dt = (abs(-c - cmath.sqrt(c * c - 4.0 * w2)) / 2.0 * dt) if math.isfinite(w2 + c) else math.inf
+    if not lam_dt <= STEP_STIFFNESS_MAX:
+        raise ScenarioError("cable.stiffness", K,
+                            f"the cable's axial mode (omega = sqrt(K (2/m_l + 1/m)) = {math.sqrt(w2):.4g} rad/s, with "
+                            f"payload.mass m_l = {ml:g} kg, vehicle.mass m = {m:g} kg, damping C = {C:g} N s/m) gives "
+                            f"|lambda| sim.dt = {lam_dt:.3g}, beyond {STEP_STIFFNESS_MAX:g}: the plant's RK4 step "
+                            "(stable to ~2.8) would overflow within a few steps; lower sim.dt or K, or raise the "
+                            "masses")

@@ -97,8 +97,18 @@ SDC_HIFI_CASES = [
                          "sensors.payload_pos_noise_m": 0.01, "sensors.payload_vel_noise_m_s": 0.03}),
 ]
 
+# the tabulated (shaped) references: the swing-limited plan and the SDC's governor as a reference
+# kind, a single move and a mission switching onto a tabulated segment within the run
+SHAPED_HIFI_CASES = [
+    ("tc1", "vc", 4.0, {"reference.kind": "swing-limited", "reference.t_start": 0.5, "reference.zeta_max_deg": 3.0}),
+    ("tc1", "sdc", 3.0, {"reference.kind": "sdc-governor", "reference.base": "quintic", "reference.t_start": 0.2,
+                         "reference.duration": 2.0}),
+    ("tc2", "sdc", 4.0, {"reference.kind": "swing-limited", "reference.pendulum_lead": False,
+                         "reference.waypoint_hold": 0.3, "reference.waypoint_radius": 6.0}),
+]
 
-@pytest.mark.parametrize("name, controller, t_final, over", HIFI_CASES + SDC_HIFI_CASES)
+
+@pytest.mark.parametrize("name, controller, t_final, over", HIFI_CASES + SDC_HIFI_CASES + SHAPED_HIFI_CASES)
 def test_fast_hifi_equals_reference(name, controller, t_final, over):
     sc = load_scenario(name, controller=controller, **{"sim.t_final": t_final, **over})
     assert unsupported_reason(sc) is None
@@ -115,6 +125,10 @@ POINTMASS_CASES = [
     ("tc1", 20.0, {"controller": "sdc", "reference.kind": "quintic", "sim.pointmass_link": True,
                    "link.mode": "uniform", "link.delay": 0.02, "link.loss_probability": 0.2}),
     ("tc2", 60.0, {"controller": "sdc", "reference.kind": "px4"}),
+    # tabulated references through the waypoint rule
+    ("tc2", 60.0, {"controller": "sdc", "reference.kind": "swing-limited", "reference.pendulum_lead": False,
+                   "reference.zeta_max_deg": 4.0}),
+    ("tc2", 60.0, {"reference.kind": "sdc-governor", "reference.base": "quintic"}),
     # where the load's state comes from and where the delay acts (issue 12)
     ("tc1", 10.0, {"sim.pointmass_link": True}),  # on board, delay on the peer (the shipped reading)
     ("tc1", 10.0, {"sim.pointmass_link": True, "sensors.payload_source": "link", "link.loss_probability": 0.2}),

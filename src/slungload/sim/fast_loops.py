@@ -150,7 +150,7 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
     state handling.
 
     sdc = (consts, gov (10,), iota (2, 3), taus (2,), ref (3, 3), views (4, 2, 3), t_prev (1,),
-    ref_s (12,)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
+    ref_s (15,)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
     ``_ref``, ``_views``, ``_t_prev`` with NaN for None, ``ref_s``); gov, iota, t_prev, ref_s
     advance in place.
     """
@@ -159,11 +159,12 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
         ref[0, k] = ro[RO_R + k]
         ref[1, k] = ro[RO_V + k]
         ref[2, k] = ro[RO_A + k]
-    if math.isnan(t_prev[0]):  # the first update: the governor starts on the reference, in sync
+    if math.isnan(t_prev[0]):  # the first update: as the object's (j_s = 0)
         dt = dt_nominal
         for k in range(3):
             gov[k] = ref[0, k]
-            gov[3 + k] = ref[1, k]
+            gov[3 + k] = 0.0
+            gov[6 + k] = ref[2, k]
         gov[9] = 1.0
     else:
         dt = t - t_prev[0]  # the loops' t only advances, so the object's dt > 0 check never fires

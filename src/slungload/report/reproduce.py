@@ -115,6 +115,8 @@ class Progress:
     def start(self, model: str) -> None:
         self._print(f"reproduce: {self.total} runs ({self.to_fly} to fly on the {model} plant, "
                     f"{self.total - self.to_fly} not available on it) on {self.workers} worker(s)")
+        self._print("reproduce: on a new machine the first runs also compile the engine's kernels "
+                    "(a few minutes, once per machine; cached after that)")
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0

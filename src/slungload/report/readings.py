@@ -134,10 +134,11 @@ class ReadingRow:
 
 def reading_plans(test_case: str = "tc1", references: Sequence[str] = ("quintic",), *, model: str = "hifi",
                   t_final: float | None = None) -> list[RunPlan]:
-    """One RunPlan per (reference, reading, controller)."""
+    """One RunPlan per (reference, reading, controller), tagged ``reading<k>`` (k: the reading's
+    place in :func:`all_readings`, 00 = the paper's)."""
     return [RunPlan(test_case=test_case, variant=c, reference=ref, model=model, t_final=t_final,
-                    overrides=tuple(sorted(r.overrides.items())))
-            for ref in references for r in all_readings() for c in CONTROLLERS]
+                    overrides=tuple(sorted(r.overrides.items())), tag=f"reading{k:02d}")
+            for ref in references for k, r in enumerate(all_readings()) for c in CONTROLLERS]
 
 
 def readings_rows(records: Sequence[RunRecord]) -> list[ReadingRow]:

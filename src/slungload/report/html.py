@@ -148,6 +148,9 @@ FIGURE_CAPTIONS = {
 }
 
 
+FINDINGS_FIRST = ("headline", "readings")  # extra sections shown before the settings and tables
+
+
 def render_report(report) -> str:
     """The whole report as one HTML string."""
     refs = list(report.settings.get("references", []))
@@ -171,6 +174,11 @@ def render_report(report) -> str:
     if report.settings.get("quick"):
         parts.append("<p class=\"statement failed\">Quick mode: runs were shortened; the numbers are not "
                      "comparable with the paper's.</p>")
+    extra = list(getattr(report, "extra_sections", []))
+    first = [sec for sec in extra if sec[0] in FINDINGS_FIRST]  # what the paper's verdict rests on, first
+    for anchor, title, body in first:
+        parts.append(f"<h2 id=\"{_e(anchor)}\">{_e(title)}</h2>")
+        parts.append(body)
     parts += ["<h2 id=settings>Run settings</h2>", _settings_html(report.settings),
               "<h2 id=runs>Runs and how they ended</h2>", _runs_html(report),
               "<h2 id=checkpoints>Section 3.3 checkpoints</h2>", _checkpoints_html(report.checkpoints)]
@@ -184,7 +192,9 @@ def render_report(report) -> str:
                 parts.append(f"<figure>{_img(path, f'{fig_id} {ref}')}<figcaption>"
                              f"{_e(FIGURE_CAPTIONS.get(fig_id, fig_id))} Reference '{_e(ref)}', "
                              f"file <code>{_e(Path(path).name)}</code>.</figcaption></figure>")
-    for anchor, title, body in getattr(report, "extra_sections", []):
+    for anchor, title, body in extra:
+        if (anchor, title, body) in first:
+            continue
         parts.append(f"<h2 id=\"{_e(anchor)}\">{_e(title)}</h2>")
         parts.append(body)
     parts.append("<h2 id=summary>Combined summary</h2>")

@@ -34,6 +34,7 @@ from numba import njit
 
 from slungload.control import px4
 from slungload.control.allocation import desaturate
+from slungload.control.reference import hermite5 as _reference_hermite5
 from slungload.control.thrust_curve import disc_air_speeds, inflow_factor, inflow_omega
 from slungload.model.rigidbody import cross, quat_to_rotmat
 from slungload.scenario.spec import G0
@@ -302,36 +303,8 @@ def segment_end(segs, row, t0):
     return t0
 
 
-@njit(cache=True, inline="always")
-def _hermite5(tau, h, y0, d0, dd0, y1, d1, dd1):
-    """Twin of ``reference.hermite5`` (the same operations in the same order)."""
-    t2 = tau * tau
-    t3 = t2 * tau
-    t4 = t3 * tau
-    t5 = t4 * tau
-    h0 = 1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5
-    h1 = tau - 6.0 * t3 + 8.0 * t4 - 3.0 * t5
-    h2 = 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
-    h3 = 0.5 * (t3 - 2.0 * t4 + t5)
-    h4 = -4.0 * t3 + 7.0 * t4 - 3.0 * t5
-    h5 = 10.0 * t3 - 15.0 * t4 + 6.0 * t5
-    g0 = -30.0 * t2 + 60.0 * t3 - 30.0 * t4
-    g1 = 1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4
-    g2 = 0.5 * (2.0 * tau - 9.0 * t2 + 12.0 * t3 - 5.0 * t4)
-    g3 = 0.5 * (3.0 * t2 - 8.0 * t3 + 5.0 * t4)
-    g4 = -12.0 * t2 + 28.0 * t3 - 15.0 * t4
-    g5 = 30.0 * t2 - 60.0 * t3 + 30.0 * t4
-    k0 = -60.0 * tau + 180.0 * t2 - 120.0 * t3
-    k1 = -36.0 * tau + 96.0 * t2 - 60.0 * t3
-    k2 = 0.5 * (2.0 - 18.0 * tau + 36.0 * t2 - 20.0 * t3)
-    k3 = 0.5 * (6.0 * tau - 24.0 * t2 + 20.0 * t3)
-    k4 = -24.0 * tau + 84.0 * t2 - 60.0 * t3
-    k5 = 60.0 * tau - 180.0 * t2 + 120.0 * t3
-    hd0, hd1, hdd0, hdd1 = h * d0, h * d1, h * h * dd0, h * h * dd1
-    y = h0 * y0 + h1 * hd0 + h2 * hdd0 + h3 * hdd1 + h4 * hd1 + h5 * y1
-    dy = (g0 * y0 + g1 * hd0 + g2 * hdd0 + g3 * hdd1 + g4 * hd1 + g5 * y1) / h
-    ddy = (k0 * y0 + k1 * hd0 + k2 * hdd0 + k3 * hdd1 + k4 * hd1 + k5 * y1) / (h * h)
-    return y, dy, ddy
+# The quintic Hermite of the tabulated reference: reference.hermite5 itself, compiled (one copy).
+_hermite5 = njit(cache=True, inline="always")(_reference_hermite5)
 
 
 @njit(cache=True)

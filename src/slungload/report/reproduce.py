@@ -414,6 +414,15 @@ def _write_csv(path: Path, df, files: list) -> None:
     files.append(path)
 
 
+def _table_section(report, stem: str, markdown: str, rows, anchor: str, title: str, html: str) -> None:
+    """tables/<stem>.md and .csv (one line per row's ``as_dict()``) and a report.html section."""
+    import pandas as pd
+
+    _write(report.out_dir / "tables" / f"{stem}.md", markdown, report.files)
+    _write_csv(report.out_dir / "tables" / f"{stem}.csv", pd.DataFrame([r.as_dict() for r in rows]), report.files)
+    report.extra_sections.append((anchor, title, html))
+
+
 def _runs_dataframe(records: Sequence[RunRecord]):
     import pandas as pd
 
@@ -490,12 +499,8 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
             _write_csv(out / "tables" / f"table{number}_{ref}.csv", t.to_dataframe(), files)
     beyond = beyond_rows(report.record, list(TEST_CASE_VARIANTS), settings["references"])
     if any(r.plan.variant in BEYOND_VARIANTS for r in report.records) and beyond:
-        import pandas as pd
-
-        _write(out / "tables" / "sdc_vs_vc.md", beyond_markdown(beyond, settings["model"]), files)
-        _write_csv(out / "tables" / "sdc_vs_vc.csv", pd.DataFrame([b.as_dict() for b in beyond]), files)
-        report.extra_sections.append(("beyond", "Beyond the paper: the swing-damping controller (SDC) against the VC",
-                                      beyond_html(beyond)))
+        _table_section(report, "sdc_vs_vc", beyond_markdown(beyond, settings["model"]), beyond, "beyond",
+                       "Beyond the paper: the swing-damping controller (SDC) against the VC", beyond_html(beyond))
     report.checkpoints = T.checkpoint_rows(load_scenario("tc1"), load_scenario("tc2"))
     _write(out / "tables" / "checkpoints.md", T.checkpoint_markdown(report.checkpoints), files)
     _write_csv(out / "tables" / "checkpoints.csv", T.checkpoint_dataframe(report.checkpoints), files)
@@ -510,34 +515,27 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
 
     report.figures = make_figures(report, out / "figures")
-    import pandas as pd
-
     from slungload.report import readings as R
 
     if report.record("tc1", "ctc", settings["references"][0]) is not None:
         heads = R.headline_rows(report.record, settings["references"])
-        _write(out / "tables" / "headline_claim.md", R.headline_markdown(heads), files)
-        _write_csv(out / "tables" / "headline_claim.csv", pd.DataFrame([h.as_dict() for h in heads]), files)
+        _table_section(report, "headline_claim", R.headline_markdown(heads), heads, "headline",
+                       "The paper's headline claim, checked on the same runs", R.headline_html(heads))
         report.headline = heads
-        report.extra_sections.append(("headline", "The paper's headline claim, checked on the same runs",
-                                      R.headline_html(heads)))
     if readings_records:
         rows = R.readings_rows(readings_records)
-        _write(out / "tables" / "readings.md", R.readings_markdown(rows), files)
-        _write_csv(out / "tables" / "readings.csv", pd.DataFrame([r.as_dict() for r in rows]), files)
+        _table_section(report, "readings", R.readings_markdown(rows), rows, "readings",
+                       "How the verdict depends on the reading of the paper", R.readings_html(rows))
         report.readings = rows
-        report.extra_sections.append(("readings", "How the verdict depends on the reading of the paper",
-                                      R.readings_html(rows)))
     if ladder_records:
         from slungload.report.ladder import ladder_html, ladder_markdown, ladder_rows
 
         plan = ladder_records[0].plan
         lad = (plan.test_case, plan.controller, plan.reference)
         rows = ladder_rows(ladder_records)
-        _write(out / "tables" / "ctc_ladder.md", ladder_markdown(rows, *lad), files)
-        _write_csv(out / "tables" / "ctc_ladder.csv", pd.DataFrame([r.as_dict() for r in rows]), files)
-        report.extra_sections.append(("ladder", "The CTC from the design model to the paper's set-up and past it: "
-                                      "a realism ladder", ladder_html(rows, *lad)))
+        _table_section(report, "ctc_ladder", ladder_markdown(rows, *lad), rows, "ladder",
+                       "The CTC from the design model to the paper's set-up and past it: a realism ladder",
+                       ladder_html(rows, *lad))
     if html:
         report.extra_sections.append(("formation", "The formation in 3-D (interactive)", _viewers_html(report)))
     order = ("headline", "readings", "ladder", "beyond", "formation")  # findings about the paper first

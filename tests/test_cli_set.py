@@ -70,3 +70,20 @@ def test_version(capsys):
     from slungload import __version__
 
     assert capsys.readouterr().out.strip() == f"slungload {__version__}"
+
+
+def test_run_reference_choices_are_the_specs_kinds(capsys):
+    """`run --reference` offers exactly the kinds ReferenceSpec accepts (one list), and refuses others."""
+    import argparse
+
+    from slungload.cli import build_parser
+    from slungload.scenario.spec import REFERENCE_KINDS, ReferenceSpec
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    ref = next(a for a in sub.choices["run"]._actions if a.dest == "reference")
+    assert tuple(ref.choices) == REFERENCE_KINDS
+    for kind in REFERENCE_KINDS:
+        assert ReferenceSpec(kind=kind).kind == kind
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "tc1", "--reference", "no-such-kind"])
+    assert exc.value.code == 2 and "swing-limited" in capsys.readouterr().err

@@ -328,7 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario")
     r.add_argument("--controller", choices=registry.names())
     r.add_argument("--model", choices=["hifi", "pointmass"])
-    r.add_argument("--reference", help="reference.kind (step, quintic, px4, ...)")
+    from slungload.scenario.spec import REFERENCE_KINDS
+
+    r.add_argument("--reference", choices=REFERENCE_KINDS,
+                   help="reference.kind (the scenario file's when left out)")
     r.add_argument("--t-final", type=float, help="sim.t_final [s]")
     r.add_argument("--seed", type=int, help="sim.seed")
     add_set_option(r)

@@ -333,12 +333,17 @@ def cmd_frontier(args) -> int:
 
 
 def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
-    f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family")
-    f.add_argument("scenario")
+    f = subparsers.add_parser(
+        "frontier", help="t_m against swing for every controller and reference family",
+        description="Fly every controller (VC, CTC, SDC) on every reference family (quintic durations, PX4 "
+                    "limits, swing-limited plans, the SDC governor) on the hi-fi plant and print (t_m, max ζ, "
+                    "I_ζ) per run, the physical bound, and with --zeta-max the fastest t_m per controller "
+                    f"within the bound ({sum(len(v) for v in SWEEP.values()) * len(CONTROLLERS)} runs).")
+    f.add_argument("scenario", help="a shipped scenario (tc1, tc2, ...) or a TOML file")
     f.add_argument("--zeta-max", type=float, help="report the fastest t_m with max ζ ≤ this [deg]")
     f.add_argument("--json", action="store_true", help="print the issue-15 JSON (ζ_max 2° unless --zeta-max)")
     f.add_argument("--out", help="write frontier_<scenario>.{csv,png,json} here")
-    f.add_argument("--workers", type=int, default=2)
+    f.add_argument("--workers", type=int, default=2, help="processes flying the runs (default 2)")
     f.add_argument("--quick", action="store_true", help="one point per family (tests)")
     f.set_defaults(func=cmd_frontier)
     return f

@@ -527,6 +527,11 @@ class LinkParams:
 
 
 # --------------------------------------------------------------------------- mission
+# reference.kind and reference.base (the one list: the CLI's --reference choices are these)
+REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited")
+REFERENCE_BASES = ("step", "quintic", "px4")
+
+
 @dataclass(frozen=True)
 class ReferenceSpec:
     """Reference point P_r trajectory.
@@ -559,8 +564,8 @@ class ReferenceSpec:
     waypoint_target: str = "agent1"  # which point must reach WP: 'agent1' (paper) or 'cog'
 
     def __post_init__(self):
-        _choice(self, "kind", {"step", "quintic", "px4", "sdc-governor", "swing-limited"})
-        _choice(self, "base", {"step", "quintic", "px4"})
+        _choice(self, "kind", set(REFERENCE_KINDS))
+        _choice(self, "base", set(REFERENCE_BASES))
         _num(self, "zeta_max_deg", positive=True, hi=30.0)
         _num(self, "lead_acc_ratio", positive=True, hi=100.0)
         if not isinstance(self.pendulum_lead, (bool, np.bool_)):

@@ -128,7 +128,9 @@ def test_shipped_sdc_gains_come_from_their_stated_poles():
                                       ({"cog_time_constant": -1.0}, "tune.cog_time_constant"),
                                       ({"min_stiffness": -0.5}, "tune.min_stiffness"),
                                       ({"maxiter": 0}, "tune.maxiter"),
-                                      ({"loop": "discrete"}, "tune.loop")])
+                                      ({"loop": "discrete"}, "tune.loop"),
+                                      ({"objective": "fast"}, "tune.objective"),
+                                      ({"min_swing_damping": 1.5}, "tune.min_swing_damping")])
 def test_bad_settings_are_refused(kw, field):
     with pytest.raises(ScenarioError) as exc:
         tn.TuneSettings(**kw)
@@ -192,3 +194,27 @@ def test_cli_tune_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["scenario"] == "tc1" and out["controller"] == "sdc"
     assert {"k_p", "k_swing"} <= set(out["tuned"]["gains"])
+
+
+def test_released_swing_settle_on_the_sampled_loop(ctx):
+    """swing_settle_time: its linearised swing angle reads the released state as the design swing,
+    the response decays on the stable loop, and a tighter threshold never settles sooner."""
+    import math
+
+    tau_own, tau_load = ctx.prediction(SC.sdc)
+    ctrl = lin.controller_blocks(SC, "sdc", SC.sdc, tau_own=tau_own, tau_load=tau_load)
+    sl = lin.sampled_loop(ctx.plant, ctrl, ctx.dt, ctx.delays, ctx.actuator_lag)
+    cl = ctx.plant.cl
+    g = ev._swing_gradient(cl)
+    from slungload.model import pointmass as pm
+
+    rv, _, rl, _ = pm.unpack_state(cl.x_trim)
+    axis = (rv[0] - rv[1]) / np.linalg.norm(rv[0] - rv[1])
+    c = rl - rv[0]
+    radial = c - (c @ axis) * axis
+    x = np.zeros(18)
+    x[12:15] = np.cross(axis, radial) * math.radians(ev.DESIGN_SWING_DEG)
+    assert abs(g @ x) == pytest.approx(math.radians(ev.DESIGN_SWING_DEG), rel=1e-3)
+    loose = ev.swing_settle_time(sl, cl, fraction=0.2)
+    tight = ev.swing_settle_time(sl, cl, fraction=0.05)
+    assert 0.0 < loose <= tight < ev.TILT_HORIZON_S

@@ -256,3 +256,31 @@ def test_frontier_json_has_the_issues_keys(capsys):
         if b["t_m"] is not None:
             # never beats the physical floor (2 % for the 0.25 t_m criterion and the load's drag)
             assert b["zeta_max"] <= 2.0 and b["t_m"] >= 5.0 + 0.98 * out["bound_s"]
+
+
+def test_reproduce_frontier_runs_and_section_from_synthetic_records(tmp_path):
+    """reproduce's reduced grid: every controller on the same references in both cases, the
+    global overrides under each family's own; its section's best row is best_under's pick, and
+    both figures are written (no flights: synthetic records)."""
+    from types import SimpleNamespace
+
+    from slungload.report import frontier as FR
+
+    items = FR.reproduce_items(overrides=(("sim.seed", 3), ("reference.kind", "step")))
+    per = sum(len(v) for v in FR.REPRODUCE_SWEEP.values())
+    assert list(items) == ["tc1", "tc2"] and all(len(v) == per * len(FR.CONTROLLERS) for v in items.values())
+    names = [p.name for its in items.values() for _f, _v, p in its]
+    assert len(set(names)) == len(names)
+    for _f, _v, p in items["tc1"]:
+        over = dict(p.overrides)
+        assert over["sim.seed"] == 3 and over["reference.kind"] != "step"  # the family's kind wins
+    recs = [SimpleNamespace(status="ok", indicators={"t_m": 20.0 + 0.1 * k, "zeta_max": 1.5 + 0.05 * (k % 20),
+                                                     "I_zeta": 25.0 - 0.1 * k})
+            for k, _ in enumerate(items["tc1"] + items["tc2"])]
+    rows, md, html, figs = FR.reproduce_section(items, recs, tmp_path)
+    assert [(r["case"], r["controller"]) for r in rows] == [(c, k) for c in ("tc1", "tc2") for k in FR.CONTROLLERS]
+    pts = FR.points_of(items["tc1"], recs[:len(items["tc1"])])
+    for r in rows[:3]:
+        b = best_under(pts, r["controller"], FR.REPRODUCE_ZETA_MAX)
+        assert (r["t_m"], r["reference"]) == (b.t_m, b.label)
+    assert all(f.exists() and f.stat().st_size > 0 for f in figs) and "swing-time frontier" in md

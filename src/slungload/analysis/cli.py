@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from slungload.analysis.evaluation import gains_to_dict
-from slungload.analysis.tune import TuneSettings, tune
+from slungload.analysis.tune import OBJECTIVES, TuneSettings, tune
 
 
 def _print_modes(title, modes):
@@ -28,7 +28,8 @@ def cmd_tune(args) -> int:
     sc = load_scenario(args.scenario, **settings_dict(getattr(args, "set", None)))
     st = TuneSettings(cog_time_constant=args.cog_time_constant, tilt_budget_deg=args.tilt_budget,
                       min_stiffness=args.min_stiffness,
-                      maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish)
+                      maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish,
+                      objective=args.objective, min_swing_damping=args.min_swing_damping)
     r = tune(sc, args.controller, st)
     if args.json:
         print(json.dumps({"scenario": sc.name, **r.to_dict()}, indent=2, default=_json_default))
@@ -74,6 +75,11 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
                    help="SDC: k_p and k_i across the cable plane at least this fraction of PX4's (0: none)")
     p.add_argument("--tilt-budget", type=float, default=TuneSettings.tilt_budget_deg,
                    help="extra tilt allowed after a 10° swing or a 1 m offset [deg]")
+    p.add_argument("--objective", choices=OBJECTIVES, default=TuneSettings.objective,
+                   help="damping: maximise the swing modes' damping ratio; settle: minimise the time a released "
+                        "10° swing takes to stay below 0.5° (sampled loop), swing damping >= --min-swing-damping")
+    p.add_argument("--min-swing-damping", type=float, default=TuneSettings.min_swing_damping,
+                   help="--objective settle: the swing modes' damping floor on the sampled loop")
     p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter, help="differential-evolution generations")
     p.add_argument("--popsize", type=int, default=TuneSettings.popsize)
     p.add_argument("--no-polish", action="store_true", help="skip the final L-BFGS-B polish")

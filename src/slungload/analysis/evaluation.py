@@ -26,6 +26,9 @@ DESIGN_SWING_DEG = 10.0  # initial swing of the tilt check [deg]
 DESIGN_OFFSET_M = 1.0  # initial formation offset of the tilt check [m]
 TILT_HORIZON_S = 30.0  # length of the tilt-check responses [s]
 TILT_SAMPLE_S = 0.01  # their sampling [s] (the fast vehicle modes peak within 0.1 s)
+# settle measure: the released swing stays below this fraction of DESIGN_SWING_DEG (0.5° of 10°,
+# the gust table's 0.5° threshold, report/disturbance.py)
+SETTLE_FRACTION = 0.05
 
 
 # --------------------------------------------------------------------------- tilt check
@@ -77,6 +80,62 @@ def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, ctrl: LinearController, horizon:
     return out
 
 
+def _swing_gradient(cl: ClosedLoop) -> np.ndarray:
+    """Row vector dζ/dX [rad per unit state] of the swing angle (metrics.indicators.swing_angle,
+    the measure the reports use) at the trim, by central differences on the three positions."""
+    from slungload.metrics.indicators import swing_angle
+
+    x0 = np.array(cl.x_trim, dtype=float)
+    grad = np.zeros(x0.size)
+    h = 1e-6
+
+    def zeta(x):
+        rv, _, rl, _ = pm.unpack_state(x)
+        return float(swing_angle(rv, rl))
+
+    for b in range(BODIES):
+        for k in range(3):
+            i = _body_slices(b).start + k
+            xp, xm = x0.copy(), x0.copy()
+            xp[i] += h
+            xm[i] -= h
+            grad[i] = (zeta(xp) - zeta(xm)) / (2 * h)
+    return grad
+
+
+def swing_settle_time(sl: SampledLoop, cl: ClosedLoop, fraction: float = SETTLE_FRACTION,
+                      horizon: float = TILT_HORIZON_S) -> float:
+    """Time [s] until the swing released from DESIGN_SWING_DEG stays below ``fraction`` of it.
+
+    The linear response of the sampled loop (delay, ZOH, actuator lag) from the tilt check's
+    released-swing state; ζ is the reports' swing angle, linearised at the trim. ``horizon``
+    when it has not settled by then (or the loop is unstable).
+    """
+    n = sl.Phi.shape[0]
+    rv, _, rl, _ = pm.unpack_state(cl.x_trim)
+    axis = rv[0] - rv[1]
+    axis /= np.linalg.norm(axis)
+    c = rl - rv[0]
+    radial = c - (c @ axis) * axis
+    x = np.zeros(n)
+    x[12:15] = np.cross(axis, radial) * math.radians(DESIGN_SWING_DEG)
+    g = np.zeros(n)
+    g[:18] = _swing_gradient(cl)
+    every = max(1, int(round(TILT_SAMPLE_S / sl.dt)))
+    steps = int(round(horizon / (every * sl.dt)))
+    Phi_k = np.linalg.matrix_power(sl.Phi, every)
+    z = np.empty(steps)
+    for k in range(steps):
+        z[k] = g @ x
+        x = Phi_k @ x
+    if not np.all(np.isfinite(z)):
+        return float(horizon)
+    above = np.flatnonzero(np.abs(z) >= fraction * abs(z[0]))
+    if above.size == 0 or above[-1] == steps - 1:
+        return float(horizon) if above.size else 0.0
+    return float((above[-1] + 1) * every * sl.dt)
+
+
 def _command_map(sl: SampledLoop, ctrl: LinearController) -> np.ndarray:
     n = sl.Phi.shape[0]
     nc = ctrl.n_c
@@ -103,11 +162,14 @@ class LoopReport:
     summary_continuous: dict
     summary_sampled: dict
     tilt_deg: dict
+    # the released 10° swing's settle time below 0.5° on the sampled loop [s] (swing_settle_time;
+    # NaN where the tilt check was not run on the sampled loop)
+    settle_s: float = float("nan")
 
     def to_dict(self) -> dict:
         return {"controller": self.controller, "gains": gains_to_dict(self.gains),
                 "summary_continuous": self.summary_continuous, "summary_sampled": self.summary_sampled,
-                "tilt_deg": self.tilt_deg, "continuous": modes_to_dicts(self.continuous),
+                "tilt_deg": self.tilt_deg, "settle_s": self.settle_s, "continuous": modes_to_dicts(self.continuous),
                 "sampled": modes_to_dicts(self.sampled)}
 
 
@@ -165,11 +227,13 @@ def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True, tilt_
     else:  # not asked for (a tuner working on the continuous loop)
         samp, s_s = [], {}
     tilt = {}
+    settle = float("nan")
     if with_tilt:
         if tilt_loop == "sampled" and s_s["max_real"] < 0:
             tilt = tilt_peaks(sl, cl, ctrl_s)
+            settle = swing_settle_time(sl, cl)
         elif tilt_loop == "continuous" and s_c["max_real"] < 0:
             sl0 = sampled_loop(ctx.plant, ctrl_c, ctx.dt, np.zeros_like(ctx.delays), 0.0)
             if spectrum_summary(spectrum(cl, sl0.Phi, ctx.dt))["max_real"] < 0:
                 tilt = tilt_peaks(sl0, cl, ctrl_c)
-    return LoopReport(controller, gains, cont, samp, s_c, s_s, tilt)
+    return LoopReport(controller, gains, cont, samp, s_c, s_s, tilt, settle)

@@ -6,8 +6,12 @@ those modes (docs/reproduction.md). Here gains are chosen on the linearised coup
 sampled with the link delay, zero-order hold and a flight-stack lag), evaluated by
 analysis/evaluation.py.
 
-Objective (:func:`tune`): maximise the smallest damping ratio of the swing modes (every mode
-whose eigenvector has a swing share of at least ``modes.SWING_SHARE``) subject to
+Objective (:func:`tune`), ``objective = "damping"`` (the default): maximise the smallest damping
+ratio of the swing modes (every mode whose eigenvector has a swing share of at least
+``modes.SWING_SHARE``); ``objective = "settle"``: minimise the time a swing released from 10°
+takes to stay below 0.5° on the sampled loop (evaluation.swing_settle_time: delay, ZOH and
+actuator lag; the gust table's threshold), with the swing modes damped at least
+``min_swing_damping`` (0.7). Both subject to
   - stability with a margin (every mode decays at least at ``min_decay`` 1/s),
   - the CoG time constant: every CoG mode decays at least at 1/``cog_time_constant``,
   - the SDC's stiffness across the plane against a slow force: its k_p and k_i along n at
@@ -37,6 +41,10 @@ from slungload.analysis.placement import place_sdc_gains, slow_force_stiffness
 from slungload.scenario.spec import CTCGains, Scenario, ScenarioError
 
 
+OBJECTIVES = ("damping", "settle")
+SETTLE_SCALE_S = 10.0  # [s] the 'settle' objective is settle_s / this (order one, as a damping ratio)
+
+
 @dataclass(frozen=True)
 class TuneSettings:
     """Constraints of :func:`tune` (see the module docstring)."""
@@ -56,8 +64,15 @@ class TuneSettings:
     # 'continuous'; None: 'sampled' for the SDC, 'continuous' for the CTC (its sampled loop is
     # unstable for every gain: the cancellation term does not depend on them)
     loop: str | None = None
+    objective: str = "damping"  # 'damping' (max swing damping) or 'settle' (min released-swing settle time)
+    # 'settle': the swing modes' damping floor on the sampled loop. The hi-fi flights' fitted swing
+    # damping has come out ~0.2 below this linearised value (report/disturbance.py), so 0.7
+    # keeps the flown swing damped at 0.5 or more [-]
+    min_swing_damping: float = 0.7
 
     def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ScenarioError("tune.objective", self.objective, f"must be one of {', '.join(OBJECTIVES)}")
         for nm in ("cog_time_constant", "min_decay", "tilt_budget_deg"):
             v = getattr(self, nm)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -65,6 +80,8 @@ class TuneSettings:
         if not (isinstance(self.min_stiffness, (int, float)) and math.isfinite(self.min_stiffness)
                 and self.min_stiffness >= 0):
             raise ScenarioError("tune.min_stiffness", self.min_stiffness, "must be a non-negative number")
+        if not 0 <= self.min_swing_damping < 1:
+            raise ScenarioError("tune.min_swing_damping", self.min_swing_damping, "must lie in [0, 1)")
         if not 0 <= self.min_damping < 1:
             raise ScenarioError("tune.min_damping", self.min_damping, "must lie in [0, 1)")
         for nm in ("maxiter", "popsize"):
@@ -99,10 +116,13 @@ class TuneResult:
                 "paper_ctc": self.paper_ctc.to_dict(), "text": self.text}
 
 
-def _score(rep_s: dict, tilt: dict, st: TuneSettings, stiffness: float | None = None) -> tuple[float, dict]:
+def _score(rep_s: dict, tilt: dict, st: TuneSettings, stiffness: float | None = None,
+           settle_s: float = float("nan")) -> tuple[float, dict]:
     """Objective to minimise and which constraints hold (penalties are exact-zero when met).
 
     ``stiffness``: :func:`slow_force_stiffness` of an SDC design (None: not constrained, the CTC).
+    ``settle_s``: the released swing's settle time (evaluation.swing_settle_time), for
+    ``objective = 'settle'``.
     """
     met = {
         "stable": rep_s["max_real"] < 0,
@@ -113,6 +133,8 @@ def _score(rep_s: dict, tilt: dict, st: TuneSettings, stiffness: float | None = 
     }
     if stiffness is not None:
         met["stiffness"] = stiffness >= st.min_stiffness
+    if st.objective == "settle":
+        met["swing_damping"] = rep_s["swing_damping"] >= st.min_swing_damping
     if not met["stable"]:
         return 10.0 + 10.0 * rep_s["max_real"], met
     z = rep_s["swing_damping"]
@@ -126,6 +148,10 @@ def _score(rep_s: dict, tilt: dict, st: TuneSettings, stiffness: float | None = 
         pen += 0.2 * max(0.0, max(tilt.values()) - st.tilt_budget_deg)
     # among designs damped alike prefer the one that tilts least (a tie-break worth <= 0.02 of damping)
     effort = 0.02 * min(max(tilt.values()) / st.tilt_budget_deg, 1.0) if tilt else 0.02
+    if st.objective == "settle":
+        pen += 2.0 * max(0.0, st.min_swing_damping - (z if math.isfinite(z) else 0.0))
+        t_s = settle_s if math.isfinite(settle_s) else 3.0 * SETTLE_SCALE_S
+        return t_s / SETTLE_SCALE_S + effort + pen, met
     return -(z if math.isfinite(z) else 0.0) + effort + pen, met
 
 
@@ -191,7 +217,7 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
             return _score(s, {}, st, stiff)[0]
         # the tilt check costs more than the spectrum: only for stable designs
         rep = evaluate(ctx, controller, g, with_tilt=True, tilt_loop=loop, sampled=want_sampled)
-        return _score(s, rep.tilt_deg, st, stiff)[0]
+        return _score(s, rep.tilt_deg, st, stiff, rep.settle_s)[0]
 
     gen = [0]
 
@@ -206,7 +232,7 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
     g_best = make(sc, res.x)
     tuned = evaluate(ctx, controller, g_best, tilt_loop=loop)
     _, met = _score(getattr(tuned, key), tuned.tilt_deg, st,
-                    slow_force_stiffness(sc, g_best) if controller == "sdc" else None)
+                    slow_force_stiffness(sc, g_best) if controller == "sdc" else None, tuned.settle_s)
     ref_gains = sc.sdc if controller == "sdc" else sc.gains
     reference = evaluate(ctx, controller, ref_gains, tilt_loop=loop)
     paper = reference if controller == "ctc" else evaluate(ctx, "ctc", sc.gains, tilt_loop="continuous")
@@ -225,6 +251,8 @@ def describe(r: TuneResult) -> str:
     def line(name, rep: LoopReport):
         c, s = rep.summary_continuous, rep.summary_sampled
         tilt = ", ".join(f"{k} {v:.1f}°" for k, v in rep.tilt_deg.items()) or "n/a (unstable)"
+        if math.isfinite(rep.settle_s):
+            tilt += f"; released 10° swing below 0.5° after {rep.settle_s:.2f} s"
         return (f"{name}: continuous: swing damping {c['swing_damping']:.3f}, slowest CoG rate "
                 f"{c['cog_slowest_rate']:.3g} 1/s, max Re {c['max_real']:.3g}; sampled with delay and lag: "
                 f"swing damping {s['swing_damping']:.3f}, slowest CoG rate {s['cog_slowest_rate']:.3g} 1/s, "
@@ -234,7 +262,9 @@ def describe(r: TuneResult) -> str:
     st = r.settings
     unmet = [k for k, v in r.constraints_met.items() if not v]
     stiff = (f"k_p, k_i across the plane >= {st.min_stiffness:g} x PX4's, " if r.controller == "sdc" else "")
-    head = (f"tune {r.controller} on the {r.loop} loop: CoG time constant <= {st.cog_time_constant:g} s, "
+    goal = ("min released-swing settle time (swing damping >= "
+            f"{st.min_swing_damping:g})" if st.objective == "settle" else "max swing damping")
+    head = (f"tune {r.controller} on the {r.loop} loop, {goal}: CoG time constant <= {st.cog_time_constant:g} s, "
             f"{stiff}decay >= {st.min_decay:g} 1/s, "
             f"other damping >= {st.min_damping:g}, extra tilt <= {st.tilt_budget_deg:g}°. "
             + ("All constraints met." if not unmet else f"NOT met: {', '.join(unmet)}."))

@@ -28,6 +28,7 @@ the linearisation has no model of the VC's PX4 cascade, so the VC has none.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from pathlib import Path
@@ -157,6 +158,7 @@ def measures(res, t0: float, zeta_ref=None, fit_from: float | None = None) -> di
     return out
 
 
+@functools.lru_cache(maxsize=None)
 def linear_swing_damping(controller: str) -> float:
     """Closed-loop swing mode damping of the linearised sampled loop (NaN for the VC)."""
     if controller == "vc":
@@ -178,6 +180,12 @@ def run_table(workers: int = 2, quick: bool = False, progress=None) -> list[dict
 
     items = cases(quick)
     recs = execute([p for _, _, p in items], None, workers=workers, keep_result=True, progress=progress)
+    return rows_of(items, recs)
+
+
+def rows_of(items, recs) -> list[dict]:
+    """The table's rows from :func:`cases`' (case, controller, plan) and their flown records
+    (with their Results)."""
     by = {(case, ctrl): rec for (case, ctrl, _), rec in zip(items, recs)}
     gust_time = 2.0 * GUST_LENGTH / 5.0  # at the 5 m/s airspeed floor
     rows = []
@@ -204,22 +212,39 @@ def run_table(workers: int = 2, quick: bool = False, progress=None) -> list[dict
     return rows
 
 
-def markdown(rows: list[dict]) -> str:
-    head = ("| case | controller | status | peak ζ [°] | settle < 0.5° [s] | fitted damping | fitted ω_d [rad/s] "
-            "| linearised swing damping | RMS ζ [°] | RMS position error [m] |")
-    lines = [f"Gust: 1-cosine bump {GUST_AMPLITUDE:g} m/s across the cable plane (north), d_m = {GUST_LENGTH:g} m "
-             f"(6 s at the 5 m/s airspeed floor); hover gust at {GUST_START:g} s, mid-move gust at "
-             f"{GUST_START_MOVE:g} s of TC1's swing-limited 2° move (measured against the calm flight); "
-             f"Dryden: moderate, {DRYDEN_T:g} s hover. hi-fi plant, TC1.", "", head,
-             "|" + "---|" * 10]
+HEAD = ("case", "controller", "status", "peak ζ [°]", "settle < 0.5° [s]", "fitted damping", "fitted ω_d [rad/s]",
+        "linearised swing damping", "RMS ζ [°]", "RMS position error [m]")
 
+
+def cells(r: dict) -> list[str]:
     def f(x, d=2):
         return "—" if x is None or not (isinstance(x, float) and math.isfinite(x)) else f"{x:.{d}f}"
-    for r in rows:
-        lines.append(f"| {r['case']} | {LABELS[r['controller']]} | {r['status']} | {f(r.get('peak_deg'))} | "
-                     f"{f(r.get('settle_s'), 1)} | {f(r.get('damping_fit'))} | {f(r.get('omega_fit'))} | "
-                     f"{f(r.get('damping_linear'))} | {f(r.get('rms_zeta_deg'), 3)} | {f(r.get('rms_pos_m'), 3)} |")
-    return "\n".join(lines) + "\n"
+    return [r["case"], LABELS[r["controller"]], r["status"], f(r.get("peak_deg")), f(r.get("settle_s"), 1),
+            f(r.get("damping_fit")), f(r.get("omega_fit")), f(r.get("damping_linear")),
+            f(r.get("rms_zeta_deg"), 3), f(r.get("rms_pos_m"), 3)]
+
+
+def intro() -> str:
+    return (f"Gust: 1-cosine bump {GUST_AMPLITUDE:g} m/s across the cable plane (north), d_m = {GUST_LENGTH:g} m "
+            f"(6 s at the 5 m/s airspeed floor); hover gust at {GUST_START:g} s, mid-move gust at "
+            f"{GUST_START_MOVE:g} s of TC1's swing-limited 2° move (measured against the calm flight); "
+            f"Dryden: moderate, {DRYDEN_T:g} s hover. hi-fi plant, TC1.")
+
+
+def markdown(rows: list[dict]) -> str:
+    return "\n".join([intro(), "", "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
+                     + ["| " + " | ".join(cells(r)) + " |" for r in rows]) + "\n"
+
+
+def html_table(rows: list[dict]) -> str:
+    import html
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in HEAD)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" if k < 3 else f"<td class=num>{html.escape(c)}</td>"
+                                    for k, c in enumerate(cells(r))) + "</tr>" for r in rows)
+    return (f"<p>{html.escape(intro())} Settle: from the gust's start until |ζ| stays below 0.5°; fitted damping: "
+            "a damped sinusoid fitted after the gust has passed; linearised: the swing mode of the sampled "
+            f"coupled loop (no model of the VC's PX4 cascade there).</p><table><tr>{head}</tr>{body}</table>")
 
 
 def main(argv=None) -> int:

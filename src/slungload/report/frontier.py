@@ -31,6 +31,7 @@ bound's t_m floor. JSON: ``{"zeta_max_deg", "bound_s", "best": [{"controller", "
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -58,6 +59,16 @@ SWEEP = {
     "sdc-governor": (0.0,),  # the default budgets (one point)
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "sdc-governor": ()}
+# `slungload reproduce`'s reduced grid (8 runs per controller and case instead of 31): points of
+# every family on the full sweep's fronts of TC1 and TC2, and each controller's best at 2° there
+# (VC 1.5° q 8, CTC 1.75° q 8, SDC 1.75° q 3); the full sweep stays `slungload frontier`'s
+REPRODUCE_SWEEP = {
+    "quintic": (12.0, 20.0),
+    "px4": (0.7,),
+    "swing-limited": ((1.5, 3.0), (1.75, 3.0), (2.0, 3.0), (1.5, 8.0), (1.75, 8.0)),
+    "sdc-governor": (),
+}
+REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
 
 
 @dataclass(frozen=True)
@@ -73,7 +84,9 @@ class Point:
 
     @property
     def usable(self) -> bool:
-        return self.status == OK and all(math.isfinite(x) for x in (self.t_m, self.zeta_max, self.I_zeta))
+        # t_m > 0: a run cut short before its move began (reproduce --t-final) has no maneuver time
+        return (self.status == OK and all(math.isfinite(x) for x in (self.t_m, self.zeta_max, self.I_zeta))
+                and self.t_m > 0)
 
 
 def reference_label(family: str, value: float) -> str:
@@ -103,9 +116,12 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     raise ValueError(f"family = {family!r}: expected one of {', '.join(SWEEP)}")
 
 
-def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS) -> list[tuple[str, float, RunPlan]]:
-    """(family, value, RunPlan) of every run of one scenario's frontier."""
-    sweep = QUICK_SWEEP if quick else SWEEP
+def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS, sweep: dict | None = None,
+                   t_final: float | None = None) -> list[tuple[str, float, RunPlan]]:
+    """(family, value, RunPlan) of every run of one scenario's frontier (``sweep``: default
+    :data:`SWEEP`, :data:`QUICK_SWEEP` with ``quick``; ``t_final``: None, the scenario's)."""
+    if sweep is None:
+        sweep = QUICK_SWEEP if quick else SWEEP
     out = []
     for ctrl in controllers:
         for family, values in sweep.items():
@@ -113,7 +129,7 @@ def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS) 
                 over = overrides_for(family, value, ctrl)
                 v = "-".join(f"{x:g}" for x in value) if isinstance(value, tuple) else f"{value:g}"
                 tag = f"{family}-{v}".replace(".", "p")
-                out.append((family, value, RunPlan(scenario, ctrl, "step", "hifi", None,
+                out.append((family, value, RunPlan(scenario, ctrl, "step", "hifi", t_final,
                                                    tuple(sorted(over.items())), tag)))
     return out
 
@@ -191,6 +207,11 @@ def fly_frontier(scenario: str, workers: int = 2, quick: bool = False, progress=
 
     items = frontier_plans(scenario, quick, controllers)
     records = execute([p for _, _, p in items], None, workers=workers, keep_result=False, progress=progress)
+    return points_of(items, records)
+
+
+def points_of(items, records) -> list[Point]:
+    """One :class:`Point` per (family, value, plan) of :func:`frontier_plans` and its flown record."""
     points = []
     for (family, value, plan), rec in zip(items, records):
         ind = rec.indicators
@@ -213,12 +234,10 @@ def summary(points: list[Point], geometry: Geometry, zeta_max: float) -> dict:
 
 # --------------------------------------------------------------------------- figure
 def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path, zeta_max: float | None = None):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from slungload.report.figures import _new_figure, save_png
 
-    fig = Figure(figsize=(12, 5))
-    FigureCanvasAgg(fig)
-    ax1, ax2 = fig.subplots(1, 2)
+    fig, axes = _new_figure(1, 2, size=(12, 5))
+    ax1, ax2 = axes[0]
     for ctrl in CONTROLLERS:
         pts = [p for p in points if p.controller == ctrl and p.usable]
         if not pts:
@@ -254,8 +273,13 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     ax1.set_ylabel("max ζ [deg]")
     ax2.set_xlabel("t_m [s]")
     ax2.set_ylabel("I_ζ [deg s]")
-    # zoom on the fronts: from the 8° floor to past the slowest move near 1° (far outliers clipped)
-    x_lo, x_hi = geometry.t_m_floor(8.0) - 1.0, geometry.t_m_floor(0.8) + 0.25 * geometry.t_m_floor(0.8)
+    # zoom on the fronts: from the 4° floor (the bound's steep part) to just past the slowest run
+    # drawn (max ζ <= 8°), at most to 1.25 x the 0.8° floor (far outliers clipped)
+    x_lo = geometry.t_m_floor(4.0) - 1.0
+    drawn = [p.t_m for p in points if p.usable and p.zeta_max <= 8.0]
+    x_hi = min(max(drawn, default=geometry.t_m_floor(0.8)) + 0.1 * (geometry.t_m_floor(0.8) - x_lo),
+               1.25 * geometry.t_m_floor(0.8))
+    x_hi = max(x_hi, geometry.t_m_floor(1.0))
     for ax in (ax1, ax2):
         ax.set_xlim(x_lo, x_hi)
     ax1.set_ylim(0, 8.0)
@@ -263,12 +287,112 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     ax2.set_ylim(0, 1.2 * max(near + [1.0]))
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle(title + "  (markers: o quintic, s px4, ^ swing-limited, D sdc-governor)", fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+        ax.legend(fontsize=7, loc="lower left")  # below the bound: no run can be there
+    names = {"o": "o", "s": "s", "^": "^", "D": "D"}
+    fams = [f"{names[mk]} {fam}" for fam, mk in MARKERS.items() if any(p.family == fam for p in points)]
+    fig.suptitle(f"{title}  (markers: {', '.join(fams)})", fontsize=9)
+    return save_png(fig, path)
+
+
+# --------------------------------------------------------------------------- best-at table (reproduce)
+def best_rows(points: list[Point], geometry: Geometry, case: str, zeta_max: float) -> list[dict]:
+    """One row per controller: its fastest t_m with max ζ ≤ ``zeta_max``, beside the bound."""
+    floor = geometry.t_m_floor(zeta_max)
+    rows = []
+    for ctrl in CONTROLLERS:
+        b = best_under(points, ctrl, zeta_max)
+        rows.append({"case": case, "zeta_max_deg": float(zeta_max), "bound_s": geometry.move_bound(zeta_max),
+                     "t_m_floor_s": floor, "in_plane_s": geometry.in_plane_time, "controller": ctrl,
+                     "runs": sum(p.controller == ctrl for p in points),
+                     "reference": b.label if b else None, "t_m": b.t_m if b else math.nan,
+                     "zeta_max": b.zeta_max if b else math.nan, "I_zeta": b.I_zeta if b else math.nan,
+                     "over_floor_s": (b.t_m - floor) if b else math.nan})
+    return rows
+
+
+BEST_HEAD = ("case", "bound 2√(D/(g tan ζ)) [s]", "t_m floor [s]", "controller", "reference", "t_m [s]",
+             "max ζ [°]", "I_ζ [° s]", "over the floor [s]")
+
+
+def best_cells(r: dict) -> list[str]:
+    def f(x, d=2):
+        return "—" if x is None or not math.isfinite(x) else f"{x:.{d}f}"
+    floor = f(r["t_m_floor_s"])
+    if r["in_plane_s"]:
+        floor += f" ({r['t_m_floor_s'] + r['in_plane_s']:.2f} with the in-plane moves)"
+    return [r["case"], f(r["bound_s"]), floor, LABELS[r["controller"]], r["reference"] or "no run within the bound",
+            f(r["t_m"]), f(r["zeta_max"], 3), f(r["I_zeta"], 1), f(r["over_floor_s"])]
+
+
+def best_intro(zeta_max: float, sweep: dict) -> str:
+    n = sum(len(v) for v in sweep.values())
+    return (f"Fastest t_m with max ζ ≤ {zeta_max:g}° per controller, hi-fi plant, every controller on the same "
+            f"references: {n} per controller and case (reproduce's reduced grid: "
+            + "; ".join(f"{fam} {', '.join(reference_label(fam, v).split(' ', 1)[1] for v in vals)}"
+                        for fam, vals in sweep.items() if vals)
+            + "). The full sweep (31 per controller): `slungload frontier CASE --zeta-max 2`. Bound: "
+              "2·sqrt(D/(g·tan ζ_max)) per move across the cable plane; t_m floor: the bound plus the holds.")
+
+
+def best_markdown(rows: list[dict], zeta_max: float, sweep: dict) -> str:
+    lines = [f"# The swing-time frontier: fastest t_m with max ζ ≤ {zeta_max:g}°", "", best_intro(zeta_max, sweep), "",
+             "| " + " | ".join(BEST_HEAD) + " |", "|" + "---|" * len(BEST_HEAD)]
+    lines += ["| " + " | ".join(best_cells(r)) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def best_html(rows: list[dict], zeta_max: float, sweep: dict) -> str:
+    import html
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in BEST_HEAD)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" if k in (0, 3, 4) else
+                                    f"<td class=num>{html.escape(c)}</td>" for k, c in enumerate(best_cells(r)))
+                   + "</tr>" for r in rows)
+    return f"<p>{html.escape(best_intro(zeta_max, sweep))}</p><table><tr>{head}</tr>{body}</table>"
+
+
+REPRODUCE_CASES = ("tc1", "tc2")
+
+
+def reproduce_items(quick: bool = False, t_final: float | None = None, overrides=()) -> dict:
+    """{case: [(family, value, RunPlan), ...]}: reproduce's frontier runs (:data:`REPRODUCE_SWEEP`;
+    with ``quick`` :data:`QUICK_SWEEP`, shortened), ``overrides`` applied under each family's own."""
+    from slungload.report.reproduce import QUICK_T_FINAL
+
+    out = {}
+    for case in REPRODUCE_CASES:
+        length = t_final if t_final is not None else (QUICK_T_FINAL[case] if quick else None)
+        items = frontier_plans(case, sweep=QUICK_SWEEP if quick else REPRODUCE_SWEEP, t_final=length)
+        base = dict(overrides)
+        out[case] = [(fam, val, dataclasses.replace(plan, overrides=tuple(sorted({**base, **dict(plan.overrides)}
+                                                                                 .items()))))
+                     for fam, val, plan in items]
+    return out
+
+
+def reproduce_section(items: dict, records, figures_dir: Path, quick: bool = False):
+    """(rows, markdown, html body, figure paths) of reproduce's frontier section from the flown
+    ``records`` (in :func:`reproduce_items`' order, case by case)."""
+    from slungload import load_scenario
+    from slungload.report.html import _img
+
+    sweep = QUICK_SWEEP if quick else REPRODUCE_SWEEP
+    rows, figs, k = [], [], 0
+    body_figs = ""
+    for case, its in items.items():
+        recs = records[k:k + len(its)]
+        k += len(its)
+        points = points_of(its, recs)
+        geometry = scenario_geometry(load_scenario(case))
+        rows += best_rows(points, geometry, case, REPRODUCE_ZETA_MAX)
+        fig = plot_fronts(points, geometry, f"{case}: t_m against max ζ and I_ζ, hi-fi, reproduce's reduced grid",
+                          figures_dir / f"frontier_{case}.png", REPRODUCE_ZETA_MAX)
+        figs.append(fig)
+        body_figs += (f"<figure>{_img(fig, f'frontier {case}')}<figcaption>{case}: each controller's runs "
+                      "(markers by reference family) and its Pareto front, t_m against max ζ (left) and I_ζ "
+                      f"(right), with the physical bound (dashed). File <code>{fig.name}</code>.</figcaption></figure>")
+    return (rows, best_markdown(rows, REPRODUCE_ZETA_MAX, sweep), best_html(rows, REPRODUCE_ZETA_MAX, sweep)
+            + body_figs, figs)
 
 
 # --------------------------------------------------------------------------- CLI

@@ -5,7 +5,11 @@ Test Case 2 with the VC and the CTC; each for every requested reference kind (st
 px4), the same reference generator and seed for both controllers. Default plant: hi-fi,
 with the scenario files' noise, delay and rates. Beyond the paper (``--paper-only`` skips
 them), both test cases also fly the swing-damping cooperative controller (SDC), drawn in the
-figures and set against the VC in its own table, never in the paper's.
+figures and set against the VC in its own table, never in the paper's; and (hi-fi plant) the
+team scenarios, the SDC on its on-board load estimate, the TC1 and TC2 swing-time fronts of
+every controller on the same references (report/frontier.py on its reduced grid
+``REPRODUCE_SWEEP``, 48 runs; the full sweep is ``slungload frontier``) and the gust and
+turbulence table (report/disturbance.py, 12 runs).
 
 Output folder::
 
@@ -14,8 +18,11 @@ Output folder::
     runs.csv                 one line per run: status, end reason, indicators
     settings.json            what was flown
     tables/                  table{2,3,5}_{reference}.{md,csv}, checkpoints.*, paper_self_check.*,
-                             sdc_vs_vc.{md,csv} (beyond the paper)
-    figures/                 fig4_tc1_swing_{reference}.png ... fig8_tc2_swing_{reference}.png
+                             sdc_vs_vc.{md,csv}, frontier_best.{md,csv} (the fastest t_m per
+                             controller at max ζ ≤ 2°, TC1 and TC2, with the bound),
+                             disturbance.{md,csv} (gust and Dryden, TC1) (beyond the paper)
+    figures/                 fig4_tc1_swing_{reference}.png ... fig8_tc2_swing_{reference}.png,
+                             frontier_tc1.png, frontier_tc2.png (the Pareto fronts, beyond the paper)
     series/                  <run>.parquet (and .csv): every signal of every run
 
 Failed runs are reported, never hidden, and never stop the others.
@@ -23,6 +30,7 @@ Failed runs are reported, never hidden, and never stop the others.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import functools
@@ -396,7 +404,8 @@ def _table_section(report, stem: str, markdown: str, rows, anchor: str, title: s
     import pandas as pd
 
     _write(report.out_dir / "tables" / f"{stem}.md", markdown, report.files)
-    _write_csv(report.out_dir / "tables" / f"{stem}.csv", pd.DataFrame([r.as_dict() for r in rows]), report.files)
+    _write_csv(report.out_dir / "tables" / f"{stem}.csv",
+               pd.DataFrame([r if isinstance(r, dict) else r.as_dict() for r in rows]), report.files)
     report.extra_sections.append((anchor, title, html))
 
 
@@ -527,14 +536,17 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
                  html: bool = True, ladder_records: Sequence[RunRecord] | None = None,
                  readings_records: Sequence[RunRecord] | None = None,
                  teams_records: Sequence[RunRecord] | None = None,
-                 estimator_records: Sequence[RunRecord] | None = None) -> ReproductionReport:
+                 estimator_records: Sequence[RunRecord] | None = None,
+                 frontier: tuple | None = None, disturbance: tuple | None = None) -> ReproductionReport:
     """Tables, figures, summaries and report.html from finished runs (no simulation here).
 
     ``ladder_records``: the realism ladder's runs (``ladder.ladder_plans`` order);
     ``readings_records``: the readings table's runs (``readings.reading_plans``);
     ``teams_records``: the team scenarios' runs (``teams.team_plans``);
     ``estimator_records``: the SDC flown on each vehicle's on-board load estimate
-    (:func:`estimator_plans`).
+    (:func:`estimator_plans`);
+    ``frontier``: (items, records, quick): the TC1 and TC2 fronts' runs (``frontier.reproduce_items``);
+    ``disturbance``: (items, records): the gust and turbulence runs (``disturbance.cases``).
     """
     from slungload import load_scenario
     from slungload.report import tables as T
@@ -605,9 +617,24 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
                        "Beyond the paper: teams of three and four vehicles", body)
     if estimator_records:
         _estimator_section(report, estimator_records)
+    if frontier is not None:
+        from slungload.report import frontier as FR
+
+        rows, md, body, figs = FR.reproduce_section(frontier[0], frontier[1], out / "figures", quick=frontier[2])
+        files.extend(figs)
+        _table_section(report, "frontier_best", md, rows, "frontier",
+                       f"Every controller on the same references: the swing-time frontier (TC1, TC2)", body)
+    if disturbance is not None:
+        from slungload.report import disturbance as DI
+
+        rows = DI.rows_of(*disturbance)
+        _table_section(report, "disturbance", "# Disturbance rejection on one reference\n\n" + DI.markdown(rows),
+                       rows, "disturbance", "Disturbance rejection on one reference: gust and turbulence (TC1)",
+                       DI.html_table(rows))
     if html:
         report.extra_sections.append(("formation", "The formation in 3-D (interactive)", _viewers_html(report)))
-    order = ("headline", "readings", "ladder", "beyond", "teams", "estimator", "formation")  # findings about the paper first
+    order = ("headline", "readings", "ladder", "beyond", "frontier", "disturbance", "teams", "estimator",
+             "formation")  # findings about the paper first
     report.extra_sections.sort(key=lambda sec: order.index(sec[0]) if sec[0] in order else len(order))
     if html:
         report.html = write_report(report, out / "report.html")
@@ -670,6 +697,14 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
         over = tuple(sorted((overrides or {}).items()))
         extra["teams"] = team_plans(quick=quick, t_final=t_final, overrides=over)
         extra["estimator"] = estimator_plans(quick=quick, t_final=t_final, overrides=over)
+        from slungload.report import disturbance as DI
+        from slungload.report.frontier import reproduce_items
+
+        front_items = reproduce_items(quick=quick, t_final=t_final, overrides=over)
+        extra["frontier"] = [p for its in front_items.values() for _f, _v, p in its]
+        dist_items = [(c, k, dataclasses.replace(p, overrides=tuple(sorted({**dict(over), **dict(p.overrides)}.items()))))
+                      for c, k, p in DI.cases(quick)]
+        extra["disturbance"] = [p for _c, _k, p in dist_items]
     # one pool for every run: the paper's (with their series), the ladder's and the readings'
     every = plans + [p for ps in extra.values() for p in ps]
     kind = ["paper"] * len(plans) + [w for w, ps in extra.items() for _p in ps]
@@ -679,7 +714,8 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
         prog.note(f"of which the paper's and the SDC's: {len(plans)}; " +
                   ", ".join(f"the {k}: {len(v)} runs" for k, v in extra.items()))
     flown = execute(every, out / "series", workers=workers, write_csv=write_csv, runner=runner, progress=prog,
-                    keep_result=[k != "readings" for k in kind], write_series=[k == "paper" for k in kind],
+                    keep_result=[k not in ("readings", "frontier") for k in kind],
+                    write_series=[k == "paper" for k in kind],
                     series_rate=None if all_series else SERIES_RATE_HZ)
     records = flown[:len(plans)]
     by_what, k = {}, len(plans)
@@ -688,7 +724,9 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
         k += len(ps)
     report = build_report(records, out, settings, html=html, ladder_records=by_what.get("ladder"),
                           readings_records=by_what.get("readings"), teams_records=by_what.get("teams"),
-                          estimator_records=by_what.get("estimator"))
+                          estimator_records=by_what.get("estimator"),
+                          frontier=(front_items, by_what["frontier"], quick) if "frontier" in by_what else None,
+                          disturbance=(dist_items, by_what["disturbance"]) if "disturbance" in by_what else None)
     if progress:
         print(f"reproduce: wrote {out} ({len(report.figures)} figures, {len(report.tables)} tables"
               f"{', report.html' if report.html else ''}) in {_clock(prog.elapsed())}",
@@ -725,7 +763,8 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"store every recorded sample in float64 (default: {SERIES_RATE_HZ:g} Hz, float32)")
     p.add_argument("--strict", action="store_true", help="exit with status 3 when any run failed")
     p.add_argument("--paper-only", action="store_true",
-                   help="fly only the paper's runs (skip the SDC, which is not in the paper)")
+                   help="fly only the paper's runs (skip the SDC, which is not in the paper, the teams, the "
+                        "estimator, the TC1/TC2 swing-time fronts and the gust table)")
     p.add_argument("--no-ladder", action="store_true",
                    help="skip the CTC realism ladder (8 extra TC1 runs, design model -> paper's set-up -> past it)")
     p.add_argument("--no-readings", action="store_true",

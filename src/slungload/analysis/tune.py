@@ -11,7 +11,7 @@ ratio of the swing modes (every mode whose eigenvector has a swing share of at l
 ``modes.SWING_SHARE``); ``objective = "settle"``: minimise the time a swing released from 10°
 takes to stay below 0.5° on the sampled loop (evaluation.swing_settle_time: delay, ZOH and
 actuator lag; the gust table's threshold), with the swing modes damped at least
-``min_swing_damping`` (0.7). Both subject to
+``min_swing_damping`` (0.5). Both subject to
   - stability with a margin (every mode decays at least at ``min_decay`` 1/s),
   - the CoG time constant: every CoG mode decays at least at 1/``cog_time_constant``,
   - the SDC's stiffness across the plane against a slow force: its k_p and k_i along n at
@@ -65,10 +65,9 @@ class TuneSettings:
     # unstable for every gain: the cancellation term does not depend on them)
     loop: str | None = None
     objective: str = "damping"  # 'damping' (max swing damping) or 'settle' (min released-swing settle time)
-    # 'settle': the swing modes' damping floor on the sampled loop. The hi-fi flights' fitted swing
-    # damping has come out ~0.2 below this linearised value (report/disturbance.py), so 0.7
-    # keeps the flown swing damped at 0.5 or more [-]
-    min_swing_damping: float = 0.7
+    # 'settle': the swing modes' damping floor on the sampled loop (issue 15's bar on the flown,
+    # fitted swing damping, report/disturbance.py) [-]
+    min_swing_damping: float = 0.5
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:

@@ -326,11 +326,13 @@ def best_cells(r: dict) -> list[str]:
 
 def best_intro(zeta_max: float, sweep: dict) -> str:
     n = sum(len(v) for v in sweep.values())
+    what = "reproduce's reduced grid" if sweep is REPRODUCE_SWEEP else "grid"
     return (f"Fastest t_m with max ζ ≤ {zeta_max:g}° per controller, hi-fi plant, every controller on the same "
-            f"references: {n} per controller and case (reproduce's reduced grid: "
+            f"references: {n} per controller and case ({what}: "
             + "; ".join(f"{fam} {', '.join(reference_label(fam, v).split(' ', 1)[1] for v in vals)}"
                         for fam, vals in sweep.items() if vals)
-            + "). The full sweep (31 per controller): `slungload frontier CASE --zeta-max 2`. Bound: "
+            + f"). The full sweep ({sum(len(v) for v in SWEEP.values())} per controller): "
+              "`slungload frontier CASE --zeta-max 2`. Bound: "
               "2·sqrt(D/(g·tan ζ_max)) per move across the cable plane; t_m floor: the bound plus the holds.")
 
 

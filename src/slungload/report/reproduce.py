@@ -623,7 +623,7 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
         rows, md, body, figs = FR.reproduce_section(frontier[0], frontier[1], out / "figures", quick=frontier[2])
         files.extend(figs)
         _table_section(report, "frontier_best", md, rows, "frontier",
-                       f"Every controller on the same references: the swing-time frontier (TC1, TC2)", body)
+                       "Every controller on the same references: the swing-time frontier (TC1, TC2)", body)
     if disturbance is not None:
         from slungload.report import disturbance as DI
 

@@ -69,6 +69,10 @@ REPRODUCE_SWEEP = {
     "sdc-governor": (),
 }
 REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
+# [s] reproduce's run lengths: past the slowest t_m of this grid on the full sweep (TC1 32.6 s,
+# TC2 115.1 s), shorter than the scenario files' 60 and 150 s; a run that has not met the t_m
+# criterion by then is no point of the front (the table counts the runs that met it)
+REPRODUCE_T_FINAL = {"tc1": 40.0, "tc2": 125.0}
 
 
 @dataclass(frozen=True)
@@ -304,14 +308,15 @@ def best_rows(points: list[Point], geometry: Geometry, case: str, zeta_max: floa
         rows.append({"case": case, "zeta_max_deg": float(zeta_max), "bound_s": geometry.move_bound(zeta_max),
                      "t_m_floor_s": floor, "in_plane_s": geometry.in_plane_time, "controller": ctrl,
                      "runs": sum(p.controller == ctrl for p in points),
+                     "runs_with_t_m": sum(p.controller == ctrl and p.usable for p in points),
                      "reference": b.label if b else None, "t_m": b.t_m if b else math.nan,
                      "zeta_max": b.zeta_max if b else math.nan, "I_zeta": b.I_zeta if b else math.nan,
                      "over_floor_s": (b.t_m - floor) if b else math.nan})
     return rows
 
 
-BEST_HEAD = ("case", "bound 2√(D/(g tan ζ)) [s]", "t_m floor [s]", "controller", "reference", "t_m [s]",
-             "max ζ [°]", "I_ζ [° s]", "over the floor [s]")
+BEST_HEAD = ("case", "bound 2√(D/(g tan ζ)) [s]", "t_m floor [s]", "controller", "runs with t_m", "reference",
+             "t_m [s]", "max ζ [°]", "I_ζ [° s]", "over the floor [s]")
 
 
 def best_cells(r: dict) -> list[str]:
@@ -320,7 +325,8 @@ def best_cells(r: dict) -> list[str]:
     floor = f(r["t_m_floor_s"])
     if r["in_plane_s"]:
         floor += f" ({r['t_m_floor_s'] + r['in_plane_s']:.2f} with the in-plane moves)"
-    return [r["case"], f(r["bound_s"]), floor, LABELS[r["controller"]], r["reference"] or "no run within the bound",
+    return [r["case"], f(r["bound_s"]), floor, LABELS[r["controller"]], f"{r['runs_with_t_m']}/{r['runs']}",
+            r["reference"] or "no run within the bound",
             f(r["t_m"]), f(r["zeta_max"], 3), f(r["I_zeta"], 1), f(r["over_floor_s"])]
 
 
@@ -347,7 +353,7 @@ def best_html(rows: list[dict], zeta_max: float, sweep: dict) -> str:
     import html
 
     head = "".join(f"<th>{html.escape(h)}</th>" for h in BEST_HEAD)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" if k in (0, 3, 4) else
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" if k in (0, 3, 5) else
                                     f"<td class=num>{html.escape(c)}</td>" for k, c in enumerate(best_cells(r)))
                    + "</tr>" for r in rows)
     return f"<p>{html.escape(best_intro(zeta_max, sweep))}</p><table><tr>{head}</tr>{body}</table>"
@@ -363,7 +369,7 @@ def reproduce_items(quick: bool = False, t_final: float | None = None, overrides
 
     out = {}
     for case in REPRODUCE_CASES:
-        length = t_final if t_final is not None else (QUICK_T_FINAL[case] if quick else None)
+        length = t_final if t_final is not None else (QUICK_T_FINAL[case] if quick else REPRODUCE_T_FINAL[case])
         items = frontier_plans(case, sweep=QUICK_SWEEP if quick else REPRODUCE_SWEEP, t_final=length)
         base = dict(overrides)
         out[case] = [(fam, val, dataclasses.replace(plan, overrides=tuple(sorted({**base, **dict(plan.overrides)}

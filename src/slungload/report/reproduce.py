@@ -646,7 +646,7 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
               progress: bool = True, *, t_final: float | None = None, overrides: dict | None = None,
               write_csv: bool = False, html: bool = True, runner: Callable | None = None,
               stream: TextIO | None = None, ladder: bool = False, beyond: bool = True,
-              readings: bool = False, all_series: bool = False) -> ReproductionReport:
+              readings: bool = False, all_series: bool = False, disturbance: bool = True) -> ReproductionReport:
     """Fly the paper's runs and write its tables and figures into ``out_dir``.
 
     Parameters
@@ -670,6 +670,8 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
     beyond : bool  also fly the SDC (not in the paper) on both test cases, every reference
     readings : bool  also fly the readings table (report/readings.py: 16 readings x CTC and VC on
         TC1, every reference; hi-fi plant only)
+    disturbance : bool  with ``beyond``, also fly the gust and turbulence table
+        (report/disturbance.py, 12 TC1 runs; hi-fi plant only)
     """
     refs = parse_references(references)
     if workers is None:
@@ -702,9 +704,11 @@ def reproduce(out_dir: str | Path = "out", quick: bool = False, model: str = "hi
 
         front_items = reproduce_items(quick=quick, t_final=t_final, overrides=over)
         extra["frontier"] = [p for its in front_items.values() for _f, _v, p in its]
-        dist_items = [(c, k, dataclasses.replace(p, overrides=tuple(sorted({**dict(over), **dict(p.overrides)}.items()))))
-                      for c, k, p in DI.cases(quick)]
-        extra["disturbance"] = [p for _c, _k, p in dist_items]
+        if disturbance:
+            dist_items = [(c, k, dataclasses.replace(p, overrides=tuple(sorted({**dict(over),
+                                                                                 **dict(p.overrides)}.items()))))
+                          for c, k, p in DI.cases(quick)]
+            extra["disturbance"] = [p for _c, _k, p in dist_items]
     # one pool for every run: the paper's (with their series), the ladder's and the readings'
     every = plans + [p for ps in extra.values() for p in ps]
     kind = ["paper"] * len(plans) + [w for w, ps in extra.items() for _p in ps]
@@ -769,6 +773,9 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
                    help="skip the CTC realism ladder (8 extra TC1 runs, design model -> paper's set-up -> past it)")
     p.add_argument("--no-readings", action="store_true",
                    help="skip the readings table (16 readings of the paper x CTC, VC on TC1 per reference)")
+    p.add_argument("--no-disturbance", action="store_true",
+                   help="skip the gust and turbulence table (12 TC1 runs; wind runs take the readable loop, "
+                        "~8x slower than the compiled one)")
     p.set_defaults(func=cmd_reproduce)
     return p
 
@@ -780,7 +787,8 @@ def cmd_reproduce(args) -> int:
                        workers=args.workers, progress=True, t_final=args.t_final,
                        overrides=settings_dict(args.set) or None,
                        write_csv=args.csv and not args.no_csv, all_series=args.all_series, html=not args.no_html, ladder=not args.no_ladder,
-                       beyond=not args.paper_only, readings=not args.no_readings)
+                       beyond=not args.paper_only, readings=not args.no_readings,
+                       disturbance=not args.no_disturbance)
     print(report.summary_text())
     if report.html is not None:
         print(f"report: {report.html}", file=sys.stderr)

@@ -18,7 +18,8 @@ from slungload.report.tables import FAILED_PART, NOT_RUN
 from slungload.sim import run as sim_run
 
 REFS = ("step", "quintic", "px4")
-FIGURES = ("fig4_tc1_swing", "fig5_tc1_energy", "fig6_tc1_load_factor", "fig7_tc2_ground_track", "fig8_tc2_swing")
+FIGURES = ("fig4_tc1_swing", "fig5_tc1_energy", "fig6_tc1_load_factor", "fig7_tc2_ground_track", "fig8_tc2_swing",
+           "tension_tc1", "tension_tc2")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -171,7 +172,8 @@ def test_failed_and_raising_runs_are_reported_and_do_not_stop_the_others(tmp_pat
     assert t2.cell("I_zeta", "ctc").ours.flag == FAILED_PART
     assert t2.cell("I_zeta", "ctc-1.2kz").ours.flag == NOT_RUN
     html = report.html.read_text(encoding="utf-8")
-    assert "4 of 6 runs FAILED" in html
+    # the summary of findings, computed: the 4 runs flown failed, the VC's 2 are not on this plant
+    assert "0 of 4 runs flew their full length" in html and "2 not run (not available on this plant)" in html
     for name in ("tc1-ctc-step", "tc1-ctc-1.2kz-step"):
         assert name in html
     assert "FAILED runs (4)" in report.summary_text()

@@ -1,8 +1,9 @@
 """One self-contained report.html: inline CSS, figures embedded as base64 PNG, no network.
 
 Reads a :class:`~slungload.report.reproduce.ReproductionReport` (runs, tables, figures) and
-renders every table and figure, the run settings, the end reason of every run and a
-statement for each run that ended early or failed.
+renders it like a paper's results section: a summary of findings computed from the runs
+(report/findings.py), then the tables, then the figures, then what goes beyond the paper,
+and the raw settings last, collapsed. The order is one list, ``SECTION_ORDER``.
 """
 from __future__ import annotations
 
@@ -30,10 +31,11 @@ td.paper { background: #f7f7ff; } td.ours { background: #f7fff7; font-weight: 60
 tr.failed td, td.failed { background: #ffe3e3; } tr.early td { background: #fff4d6; }
 tr.skipped td { color: #777; }
 .bad { color: #b00; font-weight: 700; } .note { color: #555; font-size: 0.85em; }
-.statement { margin: 0.2em 0; } .statement.failed { color: #b00; font-weight: 600; }
+.statement { margin: 0.2em 0; } .statement.failed { color: #700; }
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #444; }
-nav a { margin-right: 1em; } code { background: #f4f4f4; padding: 0 0.2em; }
+nav a { margin-right: 1em; white-space: nowrap; } code { background: #f4f4f4; padding: 0 0.2em; }
+details > summary { cursor: pointer; color: #555; }
 .scroll { overflow-x: auto; }
 """
 
@@ -142,20 +144,101 @@ def _self_check_html() -> str:
 FIGURE_CAPTIONS = {
     "fig4": "Fig. 4, Test Case 1: swing angle ζ and rate ζ̇ for the VC, the CTC and the CTC at 0.8 K_z and 1.2 K_z (and, when flown, the SDC: not in the paper).",
     "fig5": "Fig. 5, Test Case 1: load kinetic energy E_kin,l(t) and Agent 1's propulsive energy E_prop(t).",
-    "fig6": "Fig. 6, Test Case 1: load factor n_x = (g − a_l)_x/g along the primary (north) axis.",
+    "fig6": "Fig. 6, Test Case 1: load factor n = (g − a_l)/g, every component: n_x along the move (north), n_y, n_z (1 at rest).",
     "fig7": "Fig. 7, Test Case 2: ground track (east right, north up) of the reference and both vehicles.",
     "fig8": "Fig. 8, Test Case 2: swing angle ζ and rate ζ̇ for the VC and the CTC (and, when flown, the SDC: not in the paper).",
+    "tension_tc1": "Test Case 1: cable tensions T_1, T_2 of every run (not a figure of the paper).",
+    "tension_tc2": "Test Case 2: cable tensions T_1, T_2 of every run (not a figure of the paper).",
+}
+FIGURE_RULES = ("A failed run is drawn up to where it stopped, with an × there and its end reason and time in "
+                "the legend; its crash never sets an axis.")
+
+
+# --------------------------------------------------------------------------- the report's order
+# The report is this list of sections, in this order: a summary of findings, then the tables,
+# then the figures, then what goes beyond the paper, and the raw settings last. An id is either
+# built here (BUILTIN_SECTIONS) or the anchor of a section that build_report adds to
+# ``report.extra_sections`` as (anchor, title, html) -- e.g. through reproduce._table_section.
+# A new section: add it to extra_sections and put its anchor here where it belongs; an anchor
+# missing from this list still shows, just before the settings.
+SECTION_ORDER = (
+    "findings",  # summary of findings (report/findings.py)
+    "tables", "headline", "readings", "ladder", "runs", "checkpoints", "combined", "selfcheck",  # tables
+    "figures",  # Figures 4-8 and the cable tensions
+    "beyond", "frontier", "teams", "estimator", "formation",  # beyond the paper
+    "settings",  # raw settings, collapsed
+)
+NAV_LABELS = {"findings": "summary of findings", "runs": "runs", "checkpoints": "Section 3.3", "tables": "Tables 2, 3, 5",
+              "headline": "headline claim", "readings": "readings", "ladder": "ladder", "combined": "combined summary",
+              "selfcheck": "paper self-check", "figures": "figures", "beyond": "SDC", "frontier": "frontier",
+              "teams": "teams", "estimator": "estimator", "formation": "3-D", "settings": "settings"}
+
+
+def _findings_section(report):
+    from slungload.report.findings import findings_html
+
+    return "Summary of findings", findings_html(report)
+
+
+def _tables_section(report):
+    parts = [comparison_table_html(t) for ref in report.settings.get("references", [])
+             for t in report.tables if t.reference == ref]
+    return "The paper's Tables 2, 3 and 5 against ours", "".join(parts)
+
+
+def _figures_section(report):
+    parts = [f"<p class=note>{_e(FIGURE_RULES)}</p>"]
+    for ref in report.settings.get("references", []):
+        parts.append(f"<h3 id=\"figures-{_e(ref)}\">Reference '{_e(ref)}'</h3>")
+        for (fig_id, fref), path in report.figures.items():
+            if fref != ref:
+                continue
+            notes = " ".join(_e(n) for n in getattr(report, "figure_notes", {}).get((fig_id, fref), []))
+            parts.append(f"<figure id=\"{_e(fig_id)}-{_e(ref)}\">{_img(path, f'{fig_id} {ref}')}<figcaption>"
+                         f"{_e(FIGURE_CAPTIONS.get(fig_id, fig_id))} {notes} Reference '{_e(ref)}', "
+                         f"file <code>{_e(Path(path).name)}</code>.</figcaption></figure>")
+    return "Figures", "".join(parts)
+
+
+def _settings_section(report):
+    return ("Run settings", "<details><summary>The raw settings of every run (also <code>settings.json</code>)"
+            f"</summary>{_settings_html(report.settings)}</details>")
+
+
+BUILTIN_SECTIONS = {
+    "findings": _findings_section,
+    "runs": lambda report: ("Runs and how they ended", _runs_html(report)),
+    "checkpoints": lambda report: ("Section 3.3 checkpoints", _checkpoints_html(report.checkpoints)),
+    "tables": _tables_section,
+    "combined": lambda report: ("Combined summary: every reference", _summary_html(report.tables)),
+    "selfcheck": lambda report: ("The paper's own relative columns, recomputed from its printed values",
+                                 _self_check_html()),
+    "figures": _figures_section,
+    "settings": _settings_section,
 }
 
 
-FINDINGS_FIRST = ("headline", "readings")  # extra sections shown before the settings and tables
+def report_sections(report) -> list[tuple[str, str, str]]:
+    """(anchor, title, html) of every section, in ``SECTION_ORDER``; extra sections whose
+    anchor the list does not name come just before the settings."""
+    extra = {a: (a, t, b) for a, t, b in getattr(report, "extra_sections", [])}
+    order = list(SECTION_ORDER)
+    unknown = [a for a in extra if a not in order and a not in BUILTIN_SECTIONS]
+    order[order.index("settings"):order.index("settings")] = unknown
+    out = []
+    for anchor in order:
+        if anchor in BUILTIN_SECTIONS:
+            title, body = BUILTIN_SECTIONS[anchor](report)
+            out.append((anchor, title, body))
+        elif anchor in extra:
+            out.append(extra[anchor])
+    return out
 
 
 def render_report(report) -> str:
-    """The whole report as one HTML string."""
-    refs = list(report.settings.get("references", []))
-    nav = " ".join(f'<a href="#ref-{_e(r)}">reference {_e(r)}</a>' for r in refs)
-    extra_nav = "".join(f'<a href="#{_e(a)}">{_e(a)}</a>' for a, _, _ in getattr(report, "extra_sections", []))
+    """The whole report as one HTML string: the sections of :func:`report_sections`."""
+    sections = report_sections(report)
+    nav = " ".join(f'<a href="#{_e(a)}">{_e(NAV_LABELS.get(a, a))}</a>' for a, _, _ in sections)
     parts = [
         "<!DOCTYPE html><html lang=en><head><meta charset=utf-8>",
         "<title>slungload reproduction: Costantini et al., Drones 2025</title>",
@@ -164,43 +247,12 @@ def render_report(report) -> str:
         "<p>Costantini, de Angelis, Giulietti, “Two-Time-Scale Cooperative UAV Transportation of a "
         "Cable-Suspended Load: A Minimal Swing Approach”, <i>Drones</i> 2025, 9(8), 559 "
         "(doi:10.3390/drones9080559). Generated by <code>slungload reproduce</code>.</p>",
-        f"<nav><a href=\"#settings\">settings</a><a href=\"#runs\">runs</a><a href=\"#checkpoints\">Section 3.3</a>"
-        f"{nav}{extra_nav}<a href=\"#summary\">summary</a><a href=\"#selfcheck\">paper self-check</a></nav>",
+        f"<nav>{nav}</nav>",
     ]
-    failed = [r for r in report.records if r.failed]
-    if failed:
-        parts.append(f"<p class=\"statement failed\">{len(failed)} of {len(report.records)} runs FAILED: "
-                     f"{_e(', '.join(r.name for r in failed))}. See the run list.</p>")
-    if report.settings.get("quick"):
-        parts.append("<p class=\"statement failed\">Quick mode: runs were shortened; the numbers are not "
-                     "comparable with the paper's.</p>")
-    extra = list(getattr(report, "extra_sections", []))
-    first = [sec for sec in extra if sec[0] in FINDINGS_FIRST]  # what the paper's verdict rests on, first
-    for anchor, title, body in first:
+    for anchor, title, body in sections:
         parts.append(f"<h2 id=\"{_e(anchor)}\">{_e(title)}</h2>")
         parts.append(body)
-    parts += ["<h2 id=settings>Run settings</h2>", _settings_html(report.settings),
-              "<h2 id=runs>Runs and how they ended</h2>", _runs_html(report),
-              "<h2 id=checkpoints>Section 3.3 checkpoints</h2>", _checkpoints_html(report.checkpoints)]
-    for ref in refs:
-        parts.append(f"<h2 id=\"ref-{_e(ref)}\">Reference '{_e(ref)}'</h2>")
-        for t in report.tables:
-            if t.reference == ref:
-                parts.append(comparison_table_html(t))
-        for (fig_id, fref), path in sorted(report.figures.items()):
-            if fref == ref:
-                parts.append(f"<figure>{_img(path, f'{fig_id} {ref}')}<figcaption>"
-                             f"{_e(FIGURE_CAPTIONS.get(fig_id, fig_id))} Reference '{_e(ref)}', "
-                             f"file <code>{_e(Path(path).name)}</code>.</figcaption></figure>")
-    for anchor, title, body in extra:
-        if (anchor, title, body) in first:
-            continue
-        parts.append(f"<h2 id=\"{_e(anchor)}\">{_e(title)}</h2>")
-        parts.append(body)
-    parts.append("<h2 id=summary>Combined summary</h2>")
-    parts.append(_summary_html(report.tables))
-    parts += ["<h2 id=selfcheck>The paper's own relative columns, recomputed from its printed values</h2>",
-              _self_check_html(), "</body></html>"]
+    parts.append("</body></html>")
     return "\n".join(parts)
 
 

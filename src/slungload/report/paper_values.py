@@ -140,6 +140,8 @@ def _table(number, title, test_case, columns, rows, notes=()) -> PaperTable:
 _RATE_NOTE = ("The printed I_ζ̇ and ζ̇_av cannot be ∫|ζ̇|dt in degrees: I_ζ̇ ≥ max|ζ| ≥ ζ_av must "
               "hold, and the printed I_ζ̇ is 10-20 times smaller than ζ_av (docs/reproduction.md). "
               "Compare them as ratios between controllers.")
+RATE_NOTE = _RATE_NOTE
+RATE_INDICATORS = ("I_zetadot", "zetadot_av")  # the rows RATE_NOTE is about
 _EPROP_NOTE = ("The paper's E_prop is almost proportional to t_m (E_prop/t_m ≈ 9.1 Wh/s ≈ 32.8 kW, "
                "about twice the hover shaft power of either rotor model): comparing E_prop mostly "
                "compares maneuver times.")

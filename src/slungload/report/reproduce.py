@@ -242,7 +242,8 @@ class ReproductionReport:
     figures: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
     html: Path | None = None
-    extra_sections: list = field(default_factory=list)  # (anchor id, title, html) shown before the summary
+    extra_sections: list = field(default_factory=list)  # (anchor id, title, html): placed by html.SECTION_ORDER
+    figure_notes: dict = field(default_factory=dict)  # (figure id, reference) -> caption sentences
     headline: list = field(default_factory=list)  # readings.HeadlineRow per reference
     readings: list = field(default_factory=list)  # readings.ReadingRow per (reference, reading)
 
@@ -321,10 +322,10 @@ def _settings(plans: Sequence[RunPlan], model: str, quick: bool, references, wor
 
 def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
     """Figure keywords: label -> Result (None when absent), label -> note, label -> style,
-    label -> t_m, and the labels of failed runs."""
+    label -> t_m, and label -> end reason of each failed run."""
     from slungload.report.figures import VARIANT_STYLES
 
-    runs, notes, styles, t_m, failed = {}, {}, {}, {}, set()
+    runs, notes, styles, t_m, failed = {}, {}, {}, {}, {}
     planned = {r.plan.variant for r in report.records}
     for v in TEST_CASE_VARIANTS[test_case]:
         if v in BEYOND_VARIANTS and v not in planned:  # --paper-only: not a missing run
@@ -332,8 +333,7 @@ def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
         rec = report.record(test_case, v, reference)
         label = VARIANT_LABELS[v].replace("K_z", "$K_z$")  # mathtext in the legend
         if rec is not None and rec.failed and rec.result is not None:
-            label += f" (FAILED at {rec.t_end:.1f} s)"
-            failed.add(label)
+            failed[label] = rec.end_reason
         if rec is None or rec.result is None or len(rec.result.t) == 0:
             runs[label] = None
             notes[label] = rec.message if rec is not None and rec.status == SKIPPED else \
@@ -345,31 +345,41 @@ def _figure_runs(report: ReproductionReport, test_case: str, reference: str):
     return {"styles": styles, "notes": notes, "t_m": t_m, "failed": failed}, runs
 
 
+# (figure id, file stem, test case, figure function name, title, what its dotted lines are)
+FIGURES = (
+    ("fig4", "tc1_swing", "tc1", "swing_figure", "Fig. 4: Test Case 1, swing angle and rate", "t_m"),
+    ("fig5", "tc1_energy", "tc1", "energy_figure",
+     "Fig. 5: Test Case 1, load kinetic energy and Agent 1 propulsive energy", "t_m"),
+    ("fig6", "tc1_load_factor", "tc1", "load_factor_figure", "Fig. 6: Test Case 1, load factor, every component", None),
+    ("fig7", "tc2_ground_track", "tc2", "ground_track_figure",
+     "Fig. 7: Test Case 2, ground track (NED: east right, north up)", None),
+    ("fig8", "tc2_swing", "tc2", "swing_figure", "Fig. 8: Test Case 2, swing angle and rate", "t_m"),
+    ("tension_tc1", "", "tc1", "tension_figure", "Test Case 1, cable tensions (not a figure of the paper)", "trim"),
+    ("tension_tc2", "", "tc2", "tension_figure", "Test Case 2, cable tensions (not a figure of the paper)", "trim"),
+)
+
+
 def make_figures(report: ReproductionReport, fig_dir: Path) -> dict:
-    """Figures 4-8 for every reference kind; returns (figure id, reference) -> path."""
+    """Figures 4-8 and the cable tensions for every reference kind; returns (figure id,
+    reference) -> path, in ``FIGURES`` order. Each figure's caption notes (clipped axes,
+    curves that cannot be seen) go to ``report.figure_notes`` under the same key."""
     from slungload.report import figures as F
 
     out = {}
     model = report.settings.get("model", "")
     for ref in report.settings["references"]:
         sub = f"reference '{ref}', {model} plant" + ("; quick (shortened) runs" if report.settings.get("quick") else "")
-        kw1, tc1 = _figure_runs(report, "tc1", ref)
-        kw2, tc2 = _figure_runs(report, "tc2", ref)
-        dotted = sub + "; dotted: t_m"
-        jobs = [
-            ("fig4", "tc1_swing", F.swing_figure, tc1, "Fig. 4: Test Case 1, swing angle and rate", dotted, kw1),
-            ("fig5", "tc1_energy", F.energy_figure, tc1,
-             "Fig. 5: Test Case 1, load kinetic energy and Agent 1 propulsive energy", dotted, kw1),
-            ("fig6", "tc1_load_factor", F.load_factor_figure, tc1,
-             "Fig. 6: Test Case 1, load factor along the primary axis (north)", sub, {**kw1, "t_m": None}),
-            ("fig7", "tc2_ground_track", F.ground_track_figure, tc2,
-             "Fig. 7: Test Case 2, ground track (NED: east right, north up)", sub,
-             {"waypoints": TABLE_4_WAYPOINTS, "notes": kw2["notes"]}),
-            ("fig8", "tc2_swing", F.swing_figure, tc2, "Fig. 8: Test Case 2, swing angle and rate", dotted, kw2),
-        ]
-        for fig_id, what, draw, runs, title, subtitle, kwargs in jobs:
-            fig = draw(runs, title, subtitle, **kwargs)
-            out[(fig_id, ref)] = F.save_png(fig, fig_dir / f"{fig_id}_{what}_{ref}.png")
+        kws = {tc: _figure_runs(report, tc, ref) for tc in ("tc1", "tc2")}
+        for fig_id, what, tc, draw, title, dotted in FIGURES:
+            kw, runs = kws[tc]
+            if draw == "ground_track_figure":
+                kwargs = {"waypoints": TABLE_4_WAYPOINTS, "notes": kw["notes"], "failed": kw["failed"]}
+            else:
+                kwargs = {**kw, "t_m": kw["t_m"] if dotted == "t_m" else None}
+            subtitle = sub + ("; dotted: t_m" if dotted == "t_m" else "; dotted: trim tension" if dotted else "")
+            fig = getattr(F, draw)(runs, title, subtitle, **kwargs)
+            out[(fig_id, ref)] = F.save_png(fig, fig_dir / ("_".join(x for x in (fig_id, what, ref) if x) + ".png"))
+            report.figure_notes[(fig_id, ref)] = list(getattr(fig, "caption_notes", []))
     return out
 
 
@@ -561,9 +571,6 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     _write(out / "tables" / "paper_self_check.md", T.self_check_markdown(), files)
     _write_csv(out / "tables" / "paper_self_check.csv", T.self_check_dataframe(), files)
 
-    run_lines = ["## Runs", ""] + [f"- {r.statement()}" for r in report.records] + [""]
-    _write(out / "summary.md", "# slungload reproduction\n\n" + "\n".join(run_lines) + "\n"
-           + T.summary_markdown(report.tables), files)
     _write_csv(out / "summary.csv", T.summary_dataframe(report.tables), files)
     _write_csv(out / "runs.csv", _runs_dataframe(report.records), files)
     _write(out / "settings.json", json.dumps(settings, indent=2, default=str), files)
@@ -605,11 +612,13 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
                        "Beyond the paper: teams of three and four vehicles", body)
     if estimator_records:
         _estimator_section(report, estimator_records)
-    if html:
+    from slungload.report.findings import findings_markdown
+
+    run_lines = ["## Runs", ""] + [f"- {r.statement()}" for r in report.records] + [""]
+    _write(out / "summary.md", "# slungload reproduction\n\n" + findings_markdown(report) + "\n"
+           + "\n".join(run_lines) + "\n" + T.summary_markdown(report.tables), files)
+    if html:  # the sections' order in report.html is html.SECTION_ORDER
         report.extra_sections.append(("formation", "The formation in 3-D (interactive)", _viewers_html(report)))
-    order = ("headline", "readings", "ladder", "beyond", "teams", "estimator", "formation")  # findings about the paper first
-    report.extra_sections.sort(key=lambda sec: order.index(sec[0]) if sec[0] in order else len(order))
-    if html:
         report.html = write_report(report, out / "report.html")
     return report
 

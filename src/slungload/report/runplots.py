@@ -513,6 +513,53 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
     return (lo - pad * full, hi + pad * full), False
 
 
+def runs_limits(curves, pad: float = 0.08, widen: float = 0.5):
+    """y-limits for several runs in one panel, set by no crash spike.
+
+    ``curves``: iterable of ``(t, y, failed)``. Every finite sample of the runs that flew is
+    in view. A failed run counts only with its samples before its final moments
+    (:func:`_final_moments`), and of those the :func:`robust_limits` range; when runs that
+    flew share the panel, that range may widen theirs by at most ``widen`` times their span
+    on each side, so a run that crashed early (the load falling for its whole second of
+    flight) never squeezes the runs that flew into a corner.
+
+    Returns
+    -------
+    (lo, hi), clipped : tuple of float, bool  clipped: some finite sample lies outside
+    """
+    flew, fail, every = [], [], []
+    for t, y, failed in curves:
+        t = np.asarray(t, dtype=float)
+        y = np.asarray(y, dtype=float).reshape(len(t), -1)
+        every.append(y[np.isfinite(y)])
+        if failed:
+            keep = ~_final_moments(t) if len(t) > 10 else np.ones(len(t), dtype=bool)
+            pre = y[keep]
+            pre = pre[np.isfinite(pre)]
+            if pre.size >= 10:
+                (lo, hi), _ = robust_limits(pre, pad=pad)
+                fail.append((lo, hi))
+            continue
+        fin = y[np.isfinite(y)]
+        if fin.size:
+            lo, hi = float(fin.min()), float(fin.max())
+            full = hi - lo if hi > lo else max(abs(hi), 1.0) * 0.1
+            flew.append((lo - pad * full, hi + pad * full))
+    allv = np.concatenate(every) if every else np.zeros(0)
+    if not flew and not fail:  # nothing but failed runs too short to judge: every finite sample
+        return robust_limits(allv, clip=False, pad=pad)
+    if flew:
+        lo, hi = min(s[0] for s in flew), max(s[1] for s in flew)
+        room = widen * (hi - lo)
+        if fail:
+            lo = max(lo - room, min(lo, min(s[0] for s in fail)))
+            hi = min(hi + room, max(hi, max(s[1] for s in fail)))
+    else:
+        lo, hi = min(s[0] for s in fail), max(s[1] for s in fail)
+    clipped = bool(allv.size) and bool(allv.min() < lo or allv.max() > hi)
+    return (lo, hi), clipped
+
+
 def _final_moments(t) -> np.ndarray:
     """Mask of the last max(0.5 s, 2 %) of a run: where a crash or divergence spikes."""
     t = np.asarray(t, dtype=float)

@@ -117,13 +117,20 @@ class CellComparison:
     ours_rel_pct: float | None = None
     ours_rel_flag: str = PLAIN
 
-    def ours_text(self) -> str:
+    def value_text(self) -> str:
+        """Our value with its mark, in the paper cell's decimals (no "(±x%)")."""
         o = self.ours
         if o.flag == NOT_RUN or o.flag == NO_DATA:
             return "n/a"
         if not o.numeric:
             return (o.note or "—") + MARKS[o.flag]
-        text = format_number(o.value, self.paper.decimals) + MARKS[o.flag]
+        return format_number(o.value, self.paper.decimals) + MARKS[o.flag]
+
+    def ours_text(self) -> str:
+        """:meth:`value_text` and, where the paper prints one, our own "(±x%)"."""
+        text = self.value_text()
+        if not self.ours.numeric:
+            return text
         if self.ours_rel_pct is not None and math.isfinite(self.ours_rel_pct):
             text += f" ({format_pct(self.ours_rel_pct)}){MARKS[self.ours_rel_flag]}"
         return text

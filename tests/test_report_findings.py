@@ -12,7 +12,7 @@ from slungload.report import findings as FD
 from slungload.report.figures import _time_panels
 from slungload.report.html import SECTION_ORDER, render_report
 from slungload.report.paper_values import PAPER_TABLES
-from slungload.report.readings import Outcome, Reading, ReadingRow, all_readings
+from slungload.report.readings import Outcome, ReadingRow, all_readings
 from slungload.report.reproduce import ReproductionReport
 from slungload.report.runplots import runs_limits
 from slungload.report.runs import RunPlan, RunRecord
@@ -111,7 +111,7 @@ def test_a_crashed_run_is_marked_and_an_unseen_curve_is_not_in_the_legend():
     fig = _time_panels(runs, [("y [m]", lambda r: r.y, None)], "title", None, None, None, None, {"CTC": "crashed"})
     ax = fig.axes[0]
     names = [txt.get_text() for txt in ax.get_legend().get_texts()]
-    assert names == ["VC", "CTC: crashed at 3.0 s"]
+    assert names == ["VC copy, VC (the same curve)", "CTC: crashed at 3.0 s"]  # one entry for the two that coincide
     assert ax.get_ylim()[1] < 10.0
-    assert any("VC copy (hidden under VC)" in n for n in fig.caption_notes)
+    assert any("the curves of VC copy, VC coincide" in n for n in fig.caption_notes)
     assert any("off scale" in n for n in fig.caption_notes)

@@ -68,7 +68,11 @@ def _finish(fig, title: str, subtitle: str | None):
 
 
 def _plain_label(label: str) -> str:
-    return label.replace("$", "")
+    """A mathtext label as plain text for captions: '$E_{kin,l}$' -> 'E_kin,l'."""
+    for tex, text in (("\\dot\\zeta", "ζ̇"), ("\\zeta", "ζ"), ("\\bar ", ""), ("\\,", " "), ("$", ""), ("{", ""),
+                      ("}", "")):
+        label = label.replace(tex, text)
+    return label
 
 
 def _coincide(t_a, y_a, t_b, y_b, tol: float) -> bool:
@@ -123,6 +127,7 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, failed, size
         tol = 2e-3 * (hi - lo)  # under a line width at any figure height
         t_span = max(float(max(c[1][-1] for c in curves) - min(c[1][0] for c in curves)), 1e-9)
         entries, unseen = [], []  # entries: [handle, labels, crash (reason, t_end, y_end) or None]
+        under: dict[str, list[str]] = {}  # label -> labels of the curves its own curve hides
         for j, (label, t, y, st) in enumerate(curves):
             (line,) = ax.plot(t, y, **st)
             _mark_t_m(ax, t_m, label, st)
@@ -145,12 +150,20 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, failed, size
                 continue
             with np.errstate(invalid="ignore"):
                 in_view = bool(np.any((y >= lo) & (y <= hi)))
-            cover = next((lab for lab, t2, y2, _s in curves[j + 1:] if _coincide(t, y, t2, y2, tol)), None)
-            if in_view and cover is None:
-                entries.append([line, [label], None])
+            cover = next((lab for lab, t2, y2, _s in curves[j + 1:]
+                          if lab not in failed and _coincide(t, y, t2, y2, tol)), None)
+            if cover is not None:  # drawn over by a later, identical curve: that one's entry names both
+                under.setdefault(cover, []).extend(under.pop(label, []) + [label])
+            elif in_view:
+                entries.append([line, under.pop(label, []) + [label], None])
             else:
-                unseen.append(f"{_plain_label(label)} ({'hidden under ' + _plain_label(cover) if cover else 'off scale'})")
-        names = [", ".join(e[1]) + (f": {e[2][0]} at {e[2][1]:.1f} s" if e[2] else "") for e in entries]
+                unseen.append(f"{_plain_label(label)} (off scale)")
+        for e in entries:
+            if len(e[1]) > 1 and e[2] is None:
+                caption.append(f"{_plain_label(ylabel.split('[')[0].strip())}: the curves of "
+                               f"{', '.join(_plain_label(x) for x in e[1])} coincide (within 0.2 % of the axis).")
+        names = [", ".join(e[1]) + (f": {e[2][0]} at {e[2][1]:.1f} s" if e[2] else " (the same curve)" if len(e[1]) > 1
+                                   else "") for e in entries]
         handles = [e[0] for e in entries]
         ax.set_ylim(lo, hi)
         ax.ticklabel_format(axis="y", useOffset=False)

@@ -22,7 +22,7 @@ from html import escape
 from typing import Sequence
 
 from slungload.report.paper_values import INDICATOR_LABELS, PAPER_TABLES, RATE_INDICATORS, RATE_NOTE
-from slungload.report.runs import ERROR, PAPER_VARIANTS, SKIPPED, VARIANT_LABELS, RunRecord
+from slungload.report.runs import ERROR, SKIPPED, VARIANT_LABELS, RunRecord
 
 SUMMARY_CONTROLLERS = ("vc", "ctc")  # the paper's two controllers (Tables 3 and 5)
 _T_PREFIX = re.compile(r"^t = ([0-9.eE+-]+) s:\s*")
@@ -164,11 +164,18 @@ def _by_indicator(rows: Sequence[PaperRow]) -> dict:
     return out
 
 
+def _pct(p: float) -> str:
+    """Δ % of a cell, as wide as it needs: '+4.2%', '+344110%'."""
+    if p is None or not math.isfinite(p):
+        return "—"
+    return f"{p:+.0f}%" if abs(p) >= 100 else f"{p:+.1f}%"
+
+
 def _ref_tag(ref: str, refs: Sequence[str]) -> str:
     return f" ({ref})" if len(refs) > 1 else ""
 
 
-_PAPER_NOTE = ("The cells of Tables 3 and 5 below; Δ % = 100 (ours − paper)/|paper|. † t_m not reached: over the "
+_PAPER_NOTE = ("The cells of Tables 3 and 5 below; Δ = 100 (ours − paper)/|paper| %. † t_m not reached: over the "
                "whole run, not compared; ‡ failed run: over the part that ran, not compared; n/a: not flown on this "
                "plant. § " + RATE_NOTE)
 
@@ -241,7 +248,6 @@ def _f(x, d=2) -> str:
 
 def findings_html(report) -> str:
     """The summary of findings for report.html (tables use the report's CSS classes)."""
-    from slungload.report.tables import format_pct
 
     parts = [f"<p>{escape(_setting_sentence(report.settings))}</p>"]
     flights = flight_rows(report.records)
@@ -267,22 +273,24 @@ def findings_html(report) -> str:
     if prow:
         refs_t = list(prow[0].ours)
         ctrls = list(dict.fromkeys(r.controller for r in prow))
-        head = ("<tr><th rowspan=2>test case</th><th rowspan=2>indicator</th><th rowspan=2>unit</th>"
+        head = ("<tr><th rowspan=2>indicator</th><th rowspan=2>unit</th>"
                 + "".join(f"<th colspan={1 + 2 * len(refs_t)}>{c.upper()}</th>" for c in ctrls) + "</tr><tr>"
-                + "".join("<th>paper</th>" + "".join(f"<th>ours{_ref_tag(r, refs_t)}</th><th>Δ %</th>" for r in refs_t)
+                + "".join("<th>paper</th>" + "".join(f"<th>ours{_ref_tag(r, refs_t)}</th><th>Δ</th>" for r in refs_t)
                           for _c in ctrls) + "</tr>")
-        body = []
+        body, width, last = [], 2 + len(ctrls) * (1 + 2 * len(refs_t)), None
         for (tc, table, ind, unit), by_ctrl in _by_indicator(prow).items():
+            if (tc, table) != last:
+                body.append(f"<tr><th colspan={width} style=\"text-align:left\">{tc.upper()}: Table {table}</th></tr>")
+                last = (tc, table)
             tds = ""
             for c in ctrls:
                 r = by_ctrl[c]
                 tds += f"<td class=\"num paper\">{escape(r.paper)}</td>" + "".join(
                     f"<td class=\"num ours{' failed' if cc.ours.flag == 'failed' else ''}\" title=\"{escape(cc.ours.note)}\">"
-                    f"{escape(cc.value_text())}</td><td class=num>{escape(format_pct(cc.diff_pct))}</td>"
+                    f"{escape(cc.value_text())}</td><td class=num>{escape(_pct(cc.diff_pct))}</td>"
                     for cc in r.ours.values())
             mark = " §" if ind in RATE_INDICATORS else ""
-            body.append(f"<tr><td>{tc.upper()} (Table {table})</td><td>{escape(INDICATOR_LABELS[ind])}{mark}</td>"
-                        f"<td>{escape(unit)}</td>{tds}</tr>")
+            body.append(f"<tr><td>{escape(INDICATOR_LABELS[ind])}{mark}</td><td>{escape(unit)}</td>{tds}</tr>")
         parts.append("<h3 id=findings-paper>The paper against ours</h3>"
                      f"<div class=scroll><table>{head}{''.join(body)}</table></div>"
                      f"<p class=note>{escape(_PAPER_NOTE)}</p>")
@@ -325,27 +333,35 @@ def _readings_html(report) -> str:
         why = ("the readings table flies on the hi-fi plant only" if report.settings.get("model") != "hifi"
                else "the readings table was not flown (--no-readings)")
         out.append(f"<p>Not available: {escape(why)}.</p>")
-    for ref, v in readings_verdict(rows).items():
-        paper = v["paper"]
-        n_other, crashed = v["others"]
-        lead = "The shipped scenarios take the paper's reading"
-        if paper is not None:
-            lead += (" (" + ", ".join(f"{c.label} = {c.paper_value}" for c in v["choices"]) + "): "
-                     + "; ".join(f"the {c.upper()} {_outcome_text(paper.outcomes[c])}" for c in CONTROLLERS) + ".")
-        lead += (f" Of the {n_other} other readings, the "
-                 + " and the ".join(f"{c.upper()} crashed in {crashed[c]}" for c in CONTROLLERS) + ".")
-        head = ("<tr><th>choice</th><th>the paper's reading (default)</th><th>the other reading</th>"
+    verdict = readings_verdict(rows)
+    if verdict:
+        leads = []
+        for ref, v in verdict.items():
+            paper = v["paper"]
+            n_other, crashed = v["others"]
+            said = ("; ".join(f"the {c.upper()} {_outcome_text(paper.outcomes[c])}" for c in CONTROLLERS)
+                    if paper is not None else "not flown")
+            leads.append(f"<li>reference '{escape(ref)}': {escape(said)}; of the {n_other} other readings the "
+                         + " and the ".join(f"{c.upper()} crashed in {crashed[c]}" for c in CONTROLLERS) + "</li>")
+        first = next(iter(verdict.values()))["choices"]
+        out.append(f"<p>The shipped scenarios take the paper's reading ({escape(', '.join(f'{c.label} = {c.paper_value}' for c in first))}), "
+                   f"{escape(rows[0].test_case.upper())}:</p><ul>{''.join(leads)}</ul>")
+        head = ("<tr><th>choice</th><th>the paper's reading (default)</th><th>the other reading</th><th>reference</th>"
                 + "".join(f"<th>{c.upper()}: the other reading alone</th>" for c in CONTROLLERS)
                 + "".join(f"<th>{c.upper()}: every reading with it</th>" for c in CONTROLLERS) + "</tr>")
-        body = "".join(
-            f"<tr><td>{escape(c.label)} (<code>{escape(c.option)}</code>)</td><td>{escape(c.paper_value)}</td>"
-            f"<td>{escape(c.other_value)}</td>"
-            + "".join(f"<td class=\"{'failed' if c.alone[k] is not None and c.alone[k].failed else ''}\">"
-                      f"{escape(_outcome_text(c.alone[k]))}</td>" for k in CONTROLLERS)
-            + "".join(f"<td>{escape(_stats_text(c.crashed[k], c.n))}</td>" for k in CONTROLLERS) + "</tr>"
-            for c in v["choices"])
-        out.append(f"<p><b>Reference '{escape(ref)}', {escape(rows[0].test_case.upper())}.</b> {escape(lead)}</p>"
-                   f"<div class=scroll><table>{head}{body}</table></div>")
+        body = []
+        for k, c0 in enumerate(first):
+            for j, (ref, v) in enumerate(verdict.items()):
+                c = v["choices"][k]
+                lead = (f"<td rowspan={len(verdict)}>{escape(c.label)} (<code>{escape(c.option)}</code>)</td>"
+                        f"<td rowspan={len(verdict)}>{escape(c.paper_value)}</td>"
+                        f"<td rowspan={len(verdict)}>{escape(c.other_value)}</td>") if j == 0 else ""
+                body.append(
+                    f"<tr>{lead}<td>{escape(ref)}</td>"
+                    + "".join(f"<td class=\"{'failed' if c.alone[x] is not None and c.alone[x].failed else ''}\">"
+                              f"{escape(_outcome_text(c.alone[x]))}</td>" for x in CONTROLLERS)
+                    + "".join(f"<td>{escape(_stats_text(c.crashed[x], c.n))}</td>" for x in CONTROLLERS) + "</tr>")
+        out.append(f"<div class=scroll><table>{head}{''.join(body)}</table></div>")
     heads = list(getattr(report, "headline", []) or [])
     if heads:
         ratio = PAPER_I_ZETA["ctc"] / PAPER_I_ZETA["vc"]
@@ -358,7 +374,6 @@ def _readings_html(report) -> str:
 def findings_markdown(report) -> str:
     """The same summary as Markdown (the head of summary.md)."""
     from slungload.report.readings import CONTROLLERS
-    from slungload.report.tables import format_pct
 
     out = ["## Summary of findings", "", _setting_sentence(report.settings), "", "### Which controller flew what", ""]
     flights = flight_rows(report.records)
@@ -385,7 +400,7 @@ def findings_markdown(report) -> str:
             for c in ctrls:
                 r = by_ctrl[c]
                 cells += [r.paper.replace(chr(0x2212), "-")] + [x for cc in r.ours.values()
-                                                                for x in (cc.value_text(), format_pct(cc.diff_pct))]
+                                                                for x in (cc.value_text(), _pct(cc.diff_pct))]
             out.append("| " + " | ".join(cells) + " |")
         out += ["", _PAPER_NOTE]
     out += ["", "### The readings verdict", ""]

@@ -168,7 +168,7 @@ def _time_panels(runs, panels, title, subtitle, styles, notes, t_m, failed, size
         ax.set_ylim(lo, hi)
         ax.ticklabel_format(axis="y", useOffset=False)
         if handles:
-            ax.legend(handles, names, loc="upper right", fontsize=9, handler_map={tuple: HandlerTuple(ndivide=None)})
+            ax.legend(handles, names, loc="best", fontsize=9, handler_map={tuple: HandlerTuple(ndivide=None)})
         what = _plain_label(ylabel.split("[")[0].strip())
         if clipped:
             off = [_plain_label(lab) for lab, t, y, _ in curves

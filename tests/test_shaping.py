@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from slungload import load_scenario
 from slungload.control.reference import TabulatedSegment, hermite5, make_reference
-from slungload.control.shaping import Shaper, mission_bound_time, plan_segment, swing_bound_time
+from slungload.control.shaping import Shaper, mission_bound_time, optimal_segment, plan_segment, swing_bound_time
 from slungload.report.frontier import Point, best_under, pareto_front, scenario_geometry
 from slungload.scenario.spec import G0, PX4Params, ReferenceSpec, ScenarioError
 
@@ -130,6 +130,70 @@ def test_pendulum_flown_on_the_plan_keeps_its_swing_within_the_bound(zeta):
         peak = _pendulum_peak(p0, p1, zeta)
         assert peak <= zeta * 1.01 + 0.01
         assert peak >= 0.8 * zeta * (abs(float(N @ np.subtract(p1, p0))) > 5)  # it does use the budget
+
+
+# --------------------------------------------------------------------------- the swing-optimal (LP) plan
+def _bounds_of(plan, q):
+    """A_u, P (the suspension points' acceleration bound) of a plan across the plane (N·u = 1)."""
+    return plan.accel, min((1.0 + q) * plan.accel, TC1.px4.MPC_ACC_HOR)
+
+
+@pytest.mark.parametrize("jerk_max", [0.0, 2.0])
+def test_swing_optimal_plan_meets_its_bounds_and_is_rest_to_rest(jerk_max):
+    """The LP's bounds hold at its grid points; between them to the interpolation error of the
+    piecewise-constant crackle (a 60-step grid here: under 1 %). Rest to rest at both ends."""
+    p0, p1, q = (0.0, 0.0, -11.0), (3.0, 0.0, -11.0), 3.0
+    plan = optimal_segment(p0, p1, N, H, 2.0, TC1.px4, True, q, jerk_max, n_grid=60)
+    A, P = _bounds_of(plan, q)
+    t = np.linspace(0.0, plan.duration, 6001)
+    x = plan.load_path(t)
+    c = H / G0
+    assert np.max(np.abs(x[2])) <= A * 1.01
+    assert np.max(np.abs(x[1])) <= plan.speed
+    assert np.max(np.abs(x[2] + c * x[4])) <= P * 1.01  # the suspension points' acceleration
+    if jerk_max:
+        tg = plan.breaks[:-1]
+        ends = plan.load_path(tg)[3], plan.load_path(plan.breaks[1:])[3]
+        for j in ends:  # x⃛ + c x⁽⁵⁾ at both ends of each step, where the LP bounds it
+            assert np.max(np.abs(j + c * plan.crackles)) <= jerk_max * (1 + 1e-5)
+    np.testing.assert_allclose(plan.load_path([0.0])[:, 0], 0.0, atol=1e-12)
+    end = plan.load_path([plan.duration * (1 - 1e-12)])[:, 0]
+    assert end[0] == pytest.approx(3.0, rel=1e-6)
+    scale = [1.0, 1.0 / plan.duration, 1.0 / plan.duration**2, 1.0 / plan.duration**3, 1.0 / plan.duration**4]
+    np.testing.assert_allclose(end[1:] / np.array(scale[1:]), 0.0, atol=1e-5 * 3.0)
+
+
+def test_swing_optimal_duration_lies_between_the_bound_and_the_averaged_s_curve():
+    """Same bounds: the bang-bang move is a lower bound, and the averaged S-curve (which meets
+    them in continuous time) an upper one, up to the bisection's tolerance and the grid."""
+    p0, p1 = (0.0, 0.0, -11.0), (3.0, 0.0, -11.0)
+    for q in (1.0, 3.0):
+        opt = optimal_segment(p0, p1, N, H, 2.0, TC1.px4, True, q, n_grid=60)
+        old = plan_segment(p0, p1, N, H, 2.0, TC1.px4, True, q)
+        assert swing_bound_time(3.0, 2.0) < opt.duration <= old.duration * (1 + 2e-3)
+
+
+def test_swing_optimal_approaches_the_bang_bang_bound_as_the_lead_bound_grows():
+    """With the suspension points free to accelerate by (1 + q) A (no MPC_ACC_HOR cap), the
+    swing's reversal takes about 2 sqrt(2 (h/g) A / ((1 + q) A)): the gap to the bound shrinks
+    with q, towards zero."""
+    px4 = dataclasses.replace(TC1.px4, MPC_ACC_HOR=1e3)
+    p0, p1 = (0.0, 0.0, -11.0), (1.5, 0.0, -11.0)
+    T0 = swing_bound_time(1.5, 2.0)
+    gaps = [optimal_segment(p0, p1, N, H, 2.0, px4, True, q, n_grid=80).duration - T0 for q in (1.0, 10.0, 100.0)]
+    assert 0 < gaps[2] < gaps[1] < gaps[0]
+    assert gaps[2] < 2.0 * 2.0 * math.sqrt(2.0 * H / G0 / 101.0)  # of the order of one reversal
+
+
+def test_preview_reads_the_feed_forward_ahead_and_leaves_r_v():
+    sc = load_scenario("tc1", **{"reference.kind": "swing-limited", "reference.preview": 0.2})
+    sh, sh0 = Shaper.for_scenario(sc), SHAPER
+    p0, p1 = np.array(MOVES[0][0]), np.array(MOVES[0][1])
+    h, rows = sh.tabulate(p0, p1)
+    _, rows0 = sh0.tabulate(p0, p1)
+    np.testing.assert_array_equal(rows[:, 0:6], rows0[:, 0:6])
+    plan = sh0.plan(p0, p1)
+    np.testing.assert_allclose(rows[:, 6:9], plan.reference(np.arange(rows.shape[0]) * h + 0.2)[2], atol=1e-12)
 
 
 def test_planner_refuses_a_bound_with_no_margin_for_the_lead():

@@ -57,6 +57,37 @@ its reference.
     load follows the vehicles rigidly, so no lead is added there. Segments with no component
     across the plane fly the S-curve of the PX4 limits, averaged over t_j = MPC_ACC_HOR /
     MPC_JERK_AUTO.
+
+``reference.kind = "swing-optimal"`` (same ``zeta_max_deg``, ``lead_acc_ratio``,
+``pendulum_lead``; ``reference.jerk_max`` = J_p)
+    The time-optimal plan under the same bounds, found as a linear programme
+    (:func:`optimal_segment`). The S-curve above, averaged twice, spends about 3 t_j more than
+    the bound; the bounds themselves cost much less. With c = h/g and x the load's path along u:
+
+    - |ẍ| ≤ A_u (the swing bound, and MPC_ACC_HOR), |ẋ| ≤ MPC_XY_CRUISE;
+    - the suspension points' acceleration across the plane |ẍ + c x⁗| ≤ P, P = min((1 + q) A_u,
+      MPC_ACC_HOR/|n·u|): the bound the averaged S-curve meets (its snap ≤ q (g/h) A_u);
+    - when J_p > 0, their jerk |x⃛ + c x⁽⁵⁾| ≤ J_p/|n·u| (what the vehicles' tilt rate follows);
+    - rest to rest: x, ẋ, ẍ, x⃛, x⁗ zero at the start, (D, 0, 0, 0, 0) at the end.
+
+    The crackle x⁽⁵⁾ is piecewise constant on a grid of ``OPT_GRID`` equal steps of T/N (so the
+    reference point's acceleration is continuous, as with the averaged S-curve); the state at
+    each grid point is linear in it (exact integration, ``_advance``), so for a given T the
+    bounds at the grid points are a linear feasibility problem (scipy's HiGHS, interior point: the
+    dual simplex stalls near the feasibility boundary). T is bisected
+    between the bang-bang bound 2 sqrt(D/A_u) (with the speed limit, D/v + v/A_u) and 1.2 times
+    the averaged S-curve's duration, to ``OPT_REL_TOL``; at the shortest feasible T the plan
+    with the least peak |x⁽⁵⁾| is kept. Between grid points the bounds hold to the interpolation
+    error (checked in the tests). The plan takes about 2 sqrt(D/A) plus one transition of the
+    swing (≈ 2 sqrt(2 c A / P) for the acceleration's reversal). Segments with no component
+    across the plane fly the averaged S-curve of the PX4 limits, as in 'swing-limited'.
+
+``reference.preview`` = τ (both swing planners)
+    The tabulated acceleration, which every controller takes as its feed-forward, is the plan's
+    a(t + τ) while r and v stay at t (a(t + τ) = 0 once the plan has ended). A flight stack that
+    lags its acceleration command by about τ then produces the planned acceleration on time,
+    where it would otherwise build the pendulum lead late and overshoot the planned swing at
+    each change of acceleration. 0 (the default) is the plan itself.
 """
 from __future__ import annotations
 
@@ -72,6 +103,9 @@ GOVERNOR_FINISH = 1e-3  # [m], [m/s] the governor's tail is finished by a quinti
 GOVERNOR_FINISH_TIME = 1.0  # [s]
 GOVERNOR_MAX_TIME = 3600.0  # [s] a governed segment that has not arrived by then is refused
 SNAP_TOLERANCE = 1e-9  # relative slack of the planner's snap check
+OPT_GRID = 200  # grid steps of the swing-optimal plan (its crackle is constant on each)
+OPT_TIME_LIMIT = 30.0  # [s] per LP; one that runs out is taken as infeasible
+OPT_REL_TOL = 1e-3  # relative width of the bisection of the swing-optimal plan's duration
 _MIN_ACROSS = 1e-9  # |n·u| below which a segment is taken to lie in the cable plane
 
 
@@ -110,9 +144,10 @@ class SegmentPlan:
     n : (3,)  normal of the cable plane (the swing direction)
     lead : float  [s^2]  (h/g) n·u when the pendulum lead is on, else 0: r_r = p0 + u x + lead ẍ n
     accel, jerk, snap, speed : float  the profile's limits along the segment [m/s^2, m/s^3, m/s^4, m/s]
-    window : float  [s]  the averaging width t_j (applied twice)
-    curve : SCurve  the jerk-limited profile that is averaged
-    duration : float  [s]  curve.duration + 2 window
+    window : float  [s]  the averaging width t_j (applied twice; 0 for a swing-optimal plan)
+    curve : SCurve or None  the jerk-limited profile that is averaged (None: swing-optimal plan,
+        whose ``snap`` is nan and ``jerk`` the reference point's jerk bound J_p/|n·u|, nan if none)
+    duration : float  [s]  curve.duration + 2 window (swing-optimal: the bisected T)
     breaks : ndarray  times at which the crackle x⁽⁵⁾ changes [s]
     crackles : ndarray  the crackle on [breaks[k], breaks[k+1]) [m/s^5]
     """
@@ -156,8 +191,13 @@ class SegmentPlan:
             out[:, idx] = state
             if t[idx] >= self.duration:
                 out[:, idx] = 0.0
-                out[0, idx] = self.curve.distance
+                out[0, idx] = self.distance
         return out
+
+    @property
+    def distance(self) -> float:
+        """|p1 - p0| [m]: the length of the move along u."""
+        return float(np.linalg.norm(self.p1 - self.p0))
 
     def reference(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """r, v, a of the reference point at times t (relative), each shape (N, 3)."""
@@ -257,6 +297,157 @@ def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
                        curve.duration + 2.0 * window, breaks, crackles)
 
 
+def _chain() -> tuple[np.ndarray, np.ndarray]:
+    """Φ, Γ of the scaled chain y_i = x⁽ⁱ⁾ dt^i / D (i = 0..4) under a constant scaled crackle
+    w = x⁽⁵⁾ dt⁵ / D over one step: y' = Φ y + Γ w (exact: Taylor to fifth order)."""
+    phi = np.zeros((5, 5))
+    for i in range(5):
+        for k in range(i, 5):
+            phi[i, k] = 1.0 / math.factorial(k - i)
+    gamma = np.array([1.0 / math.factorial(5 - i) for i in range(5)])
+    return phi, gamma
+
+
+def _optimal_lp(T: float, D: float, accel: float, speed: float, lead_acc: float, lead_jerk: float,
+                c: float, n_grid: int, smooth: bool):
+    """The LP of :func:`optimal_segment` at duration T: the crackles [m/s^5] (n_grid,), or None
+    when HiGHS finds no feasible plan.
+
+    Variables (scaled by the step dt = T/N and the distance D, so that every one is of order 1
+    or less): y_k (5 per grid point, k = 0..N), the crackles w_k (N) and, when ``smooth``,
+    m ≥ |w_k| (objective m, the peak crackle; otherwise no objective: feasibility only).
+    """
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    N = n_grid
+    dt = T / N
+    phi, gamma = _chain()
+    ns, nc = 5 * (N + 1), N
+    nv = ns + nc + (1 if smooth else 0)
+    S = lambda k, i: 5 * k + i  # noqa: E731  index of y_i at grid point k
+    C = lambda k: ns + k  # noqa: E731
+    # dynamics y_{k+1} - Φ y_k - Γ w_k = 0
+    rows, cols, vals = [], [], []
+    r = 0
+    for k in range(N):
+        for i in range(5):
+            rows.append(r), cols.append(S(k + 1, i)), vals.append(1.0)
+            for j in range(i, 5):
+                rows.append(r), cols.append(S(k, j)), vals.append(-phi[i, j])
+            rows.append(r), cols.append(C(k)), vals.append(-gamma[i])
+            r += 1
+    A_eq = sparse.csr_matrix((vals, (rows, cols)), shape=(r, nv))
+    b_eq = np.zeros(r)
+    # ±(ẍ + c x⁗) ≤ P at every grid point, ±(x⃛ + c x⁽⁵⁾) ≤ J at both ends of each step:
+    # ẍ + c x⁗ = (D/dt²)(y_2 + e y_4), x⃛ + c x⁽⁵⁾ = (D/dt³)(y_3 + e w), each row divided by max(1, e)
+    rows, cols, vals, b_ub = [], [], [], []
+    r = 0
+    e = c / dt**2
+    sa, sb = (1.0, e) if e <= 1 else (1.0 / e, 1.0)
+    for k in range(N + 1):
+        for sgn in (1.0, -1.0):
+            rows += [r, r]
+            cols += [S(k, 2), S(k, 4)]
+            vals += [sgn * sa, sgn * sb]
+            b_ub.append(lead_acc * dt**2 / D / max(1.0, e))
+            r += 1
+    if lead_jerk > 0:
+        for k in range(N):
+            for end in (k, k + 1):
+                for sgn in (1.0, -1.0):
+                    rows += [r, r]
+                    cols += [S(end, 3), C(k)]
+                    vals += [sgn * sa, sgn * sb]
+                    b_ub.append(lead_jerk * dt**3 / D / max(1.0, e))
+                    r += 1
+    if smooth:  # ±w_k - m ≤ 0
+        for k in range(N):
+            for sgn in (1.0, -1.0):
+                rows += [r, r]
+                cols += [C(k), ns + nc]
+                vals += [sgn, -1.0]
+                b_ub.append(0.0)
+                r += 1
+    A_ub = sparse.csr_matrix((vals, (rows, cols)), shape=(r, nv))
+    lo = np.full(nv, -np.inf)
+    hi = np.full(nv, np.inf)
+    for k in range(N + 1):
+        lo[S(k, 1)], hi[S(k, 1)] = -speed * dt / D, speed * dt / D
+        lo[S(k, 2)], hi[S(k, 2)] = -accel * dt**2 / D, accel * dt**2 / D
+    for k in (0, N):  # rest to rest
+        for i in range(5):
+            lo[S(k, i)] = hi[S(k, i)] = 1.0 if (k == N and i == 0) else 0.0
+    if smooth:
+        lo[ns + nc] = 0.0
+    cost = np.zeros(nv)
+    if smooth:
+        cost[ns + nc] = 1.0
+    res = linprog(cost, A_ub=A_ub, b_ub=np.asarray(b_ub), A_eq=A_eq, b_eq=b_eq,
+                  bounds=np.column_stack([lo, hi]), method="highs-ipm", options={"time_limit": OPT_TIME_LIMIT})
+    if res.status != 0:
+        return None
+    return np.asarray(res.x[ns:ns + nc], dtype=float) * D / dt**5
+
+
+_OPT_CACHE: dict = {}  # the plans computed in this process, by their inputs (each takes seconds)
+
+
+def optimal_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
+                    pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, jerk_max: float = 0.0,
+                    g: float = G0, n_grid: int = OPT_GRID) -> SegmentPlan:
+    """The swing-optimal (time-optimal, LP) plan of one rest-to-rest segment (module docstring).
+
+    Parameters as :func:`plan_segment`, and
+    jerk_max : float  [m/s^3]  J_p, bound on the reference point's jerk across the plane (0: none)
+    n_grid : int  grid steps of the piecewise-constant crackle
+    """
+    key = (tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)), float(depth),
+           float(zeta_max_deg), px4, bool(pendulum_lead), float(lead_acc_ratio), float(jerk_max), float(g), int(n_grid))
+    if key not in _OPT_CACHE:
+        _OPT_CACHE[key] = _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio,
+                                           jerk_max, g, n_grid)
+    return _OPT_CACHE[key]
+
+
+def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, jerk_max, g, n_grid):
+    p0 = np.array(p0, dtype=float)
+    p1 = np.array(p1, dtype=float)
+    n = np.asarray(n, dtype=float)
+    d = p1 - p0
+    length = float(np.linalg.norm(d))
+    u = d / length if length > 0 else np.zeros(3)
+    across = abs(float(n @ u))
+    if across <= _MIN_ACROSS or length == 0.0:  # in the plane (or no move): the averaged S-curve
+        return plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)
+    old = plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)
+    accel, speed = old.accel, old.speed
+    lead_acc = min((1.0 + lead_acc_ratio) * accel, px4.MPC_ACC_HOR / across)
+    lead_jerk = jerk_max / across if jerk_max > 0 else 0.0
+    c = depth / g
+    lp = lambda T, smooth=False: _optimal_lp(T, length, accel, speed, lead_acc, lead_jerk, c,  # noqa: E731
+                                             n_grid, smooth)
+    t_lo = 2.0 * math.sqrt(length / accel) if length * accel <= speed**2 else length / speed + speed / accel
+    t_hi = 1.2 * old.duration
+    while lp(t_hi) is None:  # a jerk bound can make the averaged S-curve's duration too short
+        t_lo, t_hi = t_hi, 2.0 * t_hi
+        if t_hi > 1e4:
+            raise ScenarioError("reference.jerk_max", jerk_max, "no swing-optimal plan within 10^4 s")
+    while t_hi - t_lo > OPT_REL_TOL * t_hi:
+        mid = 0.5 * (t_lo + t_hi)
+        if lp(mid) is None:
+            t_lo = mid
+        else:
+            t_hi = mid
+    crackles = lp(t_hi, smooth=True)
+    if crackles is None:  # pragma: no cover - feasible without the objective, so with it
+        raise RuntimeError("optimal_segment: the smoothing LP failed at a feasible duration")
+    breaks = np.linspace(0.0, t_hi, n_grid + 1)
+    lead = c * float(n @ u) if pendulum_lead else 0.0
+    return SegmentPlan(p0, p1, u, n, lead, accel, lead_jerk if lead_jerk > 0 else math.nan, math.nan, speed,
+                       0.0, None, float(t_hi), breaks, crackles)
+
+
 # --------------------------------------------------------------------------- the governor
 def governed_table(p0, p1, base: str, duration: float, px4: PX4Params, frame, gains, h: float) -> np.ndarray:
     """Rows [r_s, v_s, a_s] at k h of the ``base`` move p0 -> p1 (started at 0) through the
@@ -322,15 +513,21 @@ class Shaper:
                    frame=frame, depth=depth, gains=sc.sdc)
 
     def plan(self, p0, p1) -> SegmentPlan:
-        """The swing-limited plan of p0 -> p1 (kind 'swing-limited')."""
+        """The plan of p0 -> p1: kind 'swing-optimal' (LP), otherwise 'swing-limited'."""
+        if self.spec.kind == "swing-optimal":
+            return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
+                                   self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max)
         return plan_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
                             self.spec.pendulum_lead, self.spec.lead_acc_ratio)
 
     def tabulate(self, p0, p1) -> tuple[float, np.ndarray]:
-        if self.spec.kind == "swing-limited":
+        if self.spec.kind in ("swing-limited", "swing-optimal"):
             plan = self.plan(p0, p1)
             m = max(1, int(math.ceil(plan.duration / self.h - 1e-9)))
-            r, v, a = plan.reference(np.arange(m + 1) * self.h)
+            t = np.arange(m + 1) * self.h
+            r, v, a = plan.reference(t)
+            if self.spec.preview > 0:  # the feed-forward read τ ahead (module docstring)
+                a = plan.reference(t + self.spec.preview)[2]
             return self.h, np.hstack([r, v, a])
         if self.spec.kind == "sdc-governor":
             return self.h, governed_table(p0, p1, self.spec.base, self.spec.duration, self.px4, self.frame,

@@ -9,6 +9,10 @@ For each controller (VC, CTC, SDC) and each reference family
   MPC_JERK_AUTO = 2 a [1/s]);
 - ``swing-limited``: the planner of control/shaping.py over a range of swing bounds ζ_plan and
   lead ratios q (``reference.lead_acc_ratio``: how sharply the vehicles may lead the load);
+- ``swing-optimal``: the time-optimal plan under the same bounds (a linear programme,
+  control/shaping.py) over ζ_plan, q and the feed-forward preview τ (``reference.preview``: the
+  reference's acceleration read τ ahead, for the flight stack's lag; every controller flies the
+  same previewed reference, so it is the reference's merit, not a controller's);
 - ``sdc-governor``: the SDC's own governed step (one point: the default budgets), the reference
   the old "SDC vs VC" headline gave the SDC alone,
 
@@ -19,7 +23,7 @@ with the physical bound: for a move over D across the cable plane at a swing of 
 t_m ≥ t_hold + 2 sqrt(D / (g tan ζ)) (summed segment by segment for a waypoint mission, each
 waypoint adding its hold), and, for a move of duration T, I_ζ ≥ ∫|ẍ|/g dt ≥ 2 D/(g T).
 
-The SDC flies the swing-limited plans with ``reference.pendulum_lead = false``: it adds the same
+The SDC flies the swing-limited and swing-optimal plans with ``reference.pendulum_lead = false``: it adds the same
 pendulum lead (h/g) ẍ itself (``sdc.lead = 1``), so every controller's vehicles are asked for
 the same motion; with the lead in the reference too it would lead twice.
 
@@ -46,7 +50,7 @@ from slungload.scenario.spec import G0
 CONTROLLERS = ("vc", "ctc", "sdc")
 LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC"}
 COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green"}
-MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "sdc-governor": "D"}
+MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "swing-optimal": "v", "sdc-governor": "D"}
 
 # sweep values per family; single moves (TC1) and waypoint missions (per-segment values)
 SWEEP = {
@@ -55,9 +59,12 @@ SWEEP = {
     # (ζ_plan [deg], q = reference.lead_acc_ratio): q = 1 moves the swing no faster than a free
     # pendulum at the bound; larger q is faster and sharper (control/shaping.py)
     "swing-limited": tuple((z, q) for q in (1.0, 3.0, 8.0) for z in (1.25, 1.5, 1.75, 1.9, 2.0, 2.5)),
+    # (ζ_plan [deg], q, τ = reference.preview [s]): the LP plan, its feed-forward read τ ahead
+    "swing-optimal": tuple((z, 8.0, tau) for tau in (0.0, 0.15) for z in (1.75, 1.9, 2.0)),
     "sdc-governor": (0.0,),  # the default budgets (one point)
 }
-QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "sdc-governor": ()}
+QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
+               "sdc-governor": ()}
 
 
 @dataclass(frozen=True)
@@ -83,6 +90,8 @@ def reference_label(family: str, value: float) -> str:
         return f"px4 a={value:g} m/s^2 j={2 * value:g} m/s^3"
     if family == "swing-limited":
         return f"swing-limited {value[0]:g} deg q={value[1]:g}"
+    if family == "swing-optimal":
+        return f"swing-optimal {value[0]:g} deg q={value[1]:g} preview={value[2]:g} s"
     return "sdc-governor (step)"
 
 
@@ -97,6 +106,12 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
                 "reference.lead_acc_ratio": float(value[1])}
         if controller == "sdc":
             over["reference.pendulum_lead"] = False  # the SDC adds the lead itself (sdc.lead)
+        return over
+    if family == "swing-optimal":
+        over = {"reference.kind": "swing-optimal", "reference.zeta_max_deg": float(value[0]),
+                "reference.lead_acc_ratio": float(value[1]), "reference.preview": float(value[2])}
+        if controller == "sdc":
+            over["reference.pendulum_lead"] = False
         return over
     if family == "sdc-governor":
         return {"reference.kind": "sdc-governor", "reference.base": "step"}
@@ -264,7 +279,7 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(title + "  (markers: o quintic, s px4, ^ swing-limited, D sdc-governor)", fontsize=9)
+    fig.suptitle(title + "  (markers: o quintic, s px4, ^ swing-limited, v swing-optimal, D sdc-governor)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

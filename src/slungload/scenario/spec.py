@@ -537,8 +537,12 @@ class ReferenceSpec:
     flight (slungload.control.shaping): 'sdc-governor' (the ``base`` profile passed through
     the SDC's reference governor, budgets ``sdc.acc_max``, ``vel_max``, ``jerk_max``,
     ``gov_k_p``, ``gov_k_v``: what ``controller = "sdc"`` flew before the reference layer
-    was separated) and 'swing-limited' (the load's own motion planned with its swing within
-    ``zeta_max_deg``, the reference point leading it by the pendulum's (h/g) a).
+    was separated), 'swing-limited' (the load's own motion planned with its swing within
+    ``zeta_max_deg``, the reference point leading it by the pendulum's (h/g) a) and
+    'swing-optimal' (the same bounds, the time-optimal plan found by a linear programme, with
+    the reference point's jerk across the plane bounded by ``jerk_max`` when it is > 0).
+    ``preview`` (both swing planners): the tabulated acceleration (the feed-forward) is read
+    that many seconds ahead of r and v, for the flight stack's lag.
     ``waypoints`` empty: single move by ``offset`` from the
     initial CoG at ``t_start``. Non-empty: sequence of waypoints (for Agent 1's slot rule):
     the reference starts on waypoint 0, the hold on it may begin at ``t_start``, and each
@@ -550,6 +554,8 @@ class ReferenceSpec:
     zeta_max_deg: float = 2.0  # 'swing-limited': bound on the load's swing across the cable plane [deg]
     pendulum_lead: bool = True  # 'swing-limited': the reference point leads the load by (h/g) a (False: the load's path)
     lead_acc_ratio: float = 1.0  # 'swing-limited': q, the lead may add q g tan(zeta_max) to the suspension points' acceleration [-]
+    jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane [m/s^3] (0: none)
+    preview: float = 0.0  # swing planners: the feed-forward a read this far ahead of r, v [s] (0: none)
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -559,10 +565,12 @@ class ReferenceSpec:
     waypoint_target: str = "agent1"  # which point must reach WP: 'agent1' (paper) or 'cog'
 
     def __post_init__(self):
-        _choice(self, "kind", {"step", "quintic", "px4", "sdc-governor", "swing-limited"})
+        _choice(self, "kind", {"step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal"})
         _choice(self, "base", {"step", "quintic", "px4"})
         _num(self, "zeta_max_deg", positive=True, hi=30.0)
         _num(self, "lead_acc_ratio", positive=True, hi=100.0)
+        _num(self, "jerk_max", nonneg=True, hi=1000.0)
+        _num(self, "preview", nonneg=True, hi=2.0)
         if not isinstance(self.pendulum_lead, (bool, np.bool_)):
             raise ScenarioError("reference.pendulum_lead", self.pendulum_lead, "expected true or false")
         _num(self, "t_start", nonneg=True)

@@ -60,7 +60,7 @@ SWEEP = {
     # pendulum at the bound; larger q is faster and sharper (control/shaping.py)
     "swing-limited": tuple((z, q) for q in (1.0, 3.0, 8.0) for z in (1.25, 1.5, 1.75, 1.9, 2.0, 2.5)),
     # (ζ_plan [deg], q, τ = reference.preview [s]): the LP plan, its feed-forward read τ ahead
-    "swing-optimal": tuple((z, 8.0, tau) for tau in (0.0, 0.15) for z in (1.75, 1.9, 2.0)),
+    "swing-optimal": tuple((z, q, tau) for tau in (0.0, 0.15) for q in (3.0, 8.0) for z in (1.75, 1.85, 2.0)),
     "sdc-governor": (0.0,),  # the default budgets (one point)
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),

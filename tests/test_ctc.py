@@ -184,7 +184,7 @@ def test_trim_is_an_equilibrium_of_plant_and_controller():
     rl = rv[0] + tr.c_bar[0]
     p = pm.pack_pointmass(SC, damping=True, drag=True, rho=1.2)
     x = pm.pack_state(rv, np.zeros((2, 3)), rl, np.zeros(3))
-    np.testing.assert_allclose(pm.rhs(0.0, x, tr.u_bar, p), 0.0, atol=1e-9)
+    np.testing.assert_allclose(pm.rhs(0.0, x, np.array(tr.u_bar), p), 0.0, atol=1e-9)  # writable: the loops' type
     u, a, ok, _, _ = ctc_step_kernel(rv, np.zeros((2, 3)), rl, np.zeros(3), r_r, np.zeros(3), np.zeros(3), C, TOL, 50)
     assert ok and np.linalg.norm(a) < 1e-9
     np.testing.assert_allclose(u, tr.u_bar, atol=1e-6)

@@ -53,9 +53,10 @@ def test_out_of_plane_pendulum_period():
     tr, x = _trim_state(sc)
     x[12] += 0.05  # 5 cm out of plane
     dt, n = 0.002, 12000
+    u = np.array(tr.u_bar)  # writable, as the loops pass it: no read-only compile of rk4_step
     xs, ts = [], []
     for k in range(n):
-        x = pm.rk4_step(k * dt, x, tr.u_bar, p, dt)
+        x = pm.rk4_step(k * dt, x, u, p, dt)
         xs.append(x[12])
         ts.append((k + 1) * dt)
     xs = np.array(xs) - np.mean(xs)

@@ -283,8 +283,10 @@ class FormationLink:
         nv = self.nv
         rv = np.ascontiguousarray(r_vehicles, dtype=float)
         vv = np.ascontiguousarray(v_vehicles, dtype=float)
-        rl = np.ascontiguousarray(np.broadcast_to(np.asarray(r_load, dtype=float), (nv, 3)))
-        vl = np.ascontiguousarray(np.broadcast_to(np.asarray(v_load, dtype=float), (nv, 3)))
+        # copies: a (nv, 3) load state would pass as broadcast_to's read-only view, which numba
+        # compiles the link kernels for apart from the writable arrays of the other calls
+        rl = np.broadcast_to(np.asarray(r_load, dtype=float), (nv, 3)).copy()
+        vl = np.broadcast_to(np.asarray(v_load, dtype=float), (nv, 3)).copy()
         out = (np.empty((nv, nv, 3)), np.empty((nv, nv, 3)), np.empty((nv, 3)), np.empty((nv, 3)))
         u = self.loss_draws(1)
         if self.ideal:

@@ -125,8 +125,7 @@ def pack_rotor(rotor: RotorParams) -> np.ndarray:
     pr[I_K_LOWER_FROM_UPPER] = rotor.coax_lower_from_upper
     pr[I_K_UPPER_FROM_LOWER] = rotor.coax_upper_from_lower
     pr[I_OMEGA_MIN] = rotor.omega_min
-    pr.setflags(write=False)
-    return pr
+    return pr  # writable, as the slice of hifi's params the plant passes: one numba type for the rotor kernels
 
 
 # =========================================================================== numba kernel

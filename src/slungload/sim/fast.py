@@ -139,8 +139,10 @@ def _coop_state(sc: Scenario, trim, nv: int, link: LinkParams):
         c_ctc, tol = np.zeros(1), 0.0
     c_vc = VelocityController(sc).consts if sc.controller == "vc" else np.zeros(1)
     warm = (np.zeros((nv, 3)), np.zeros((nv, 3)), np.zeros(nv, dtype=np.int64))  # w, w_prev, n_solved
-    coop = (np.ascontiguousarray(c_ctc, dtype=float), warm, np.zeros((nv, 3)),
-            np.ascontiguousarray(c_vc, dtype=float), np.array(trim.u_bar, dtype=float), _sdc_state(sc, link, nv))
+    # copies: the VC's consts are read-only, the placeholders writable, and numba types a read-only
+    # array apart (a second hifi_chunk compile, ~30 s cold); the loops never write either
+    coop = (np.array(c_ctc, dtype=float), warm, np.zeros((nv, 3)),
+            np.array(c_vc, dtype=float), np.array(trim.u_bar, dtype=float), _sdc_state(sc, link, nv))
     return coop, tol
 
 

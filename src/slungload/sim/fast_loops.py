@@ -63,6 +63,9 @@ LP_M, LP_ML, LP_MTOT, LP_COOP, LP_SBUS_MIN, LP_SBUS_MAX, LP_OMEGA_MAX = 6, 7, 8,
 LP_ALPHA_TOL, LP_ALPHA_MAXIT = 13, 14
 LP_LOAD_NOISE, LP_SIZE = 15, 16  # 1: the load sensed on board with noise (eta_load added), 0: its state as it is
 COOP_CTC, COOP_VC, COOP_SDC = 0, 1, 2
+# the set-point kinds as numpy int64, not Python ints: numba types a Python int global as a literal
+# and compiles stack_outer once per literal value; as int64 it is the reference loop's own compile
+_SP_THRUST, _SP_POSITION = np.int64(SP_THRUST), np.int64(SP_POSITION)
 REUSE_DIAGNOSTICS_AS_K1 = True  # False: hifi.step as the reference calls it (bit-identical, ~20 % slower)
 
 
@@ -254,7 +257,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, sensors, eta, eta_load,
                     for j in range(3):
                         sp[j] = u_ctc[i, j]
                     sp[3] = 0.0
-                    if not stack_outer(t, meas[i, M_P:M_P + 3], meas[i, M_V:M_V + 3], meas[i, M_A:M_A + 3], SP_THRUST,
+                    if not stack_outer(t, meas[i, M_P:M_P + 3], meas[i, M_V:M_V + 3], meas[i, M_A:M_A + 3], _SP_THRUST,
                                        sp, stc[i], sts[i]):
                         info[IN_T] = t
                         info[IN_VEHICLE] = i
@@ -266,7 +269,7 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, sensors, eta, eta_load,
             else:
                 for i in range(nv):  # VelocityController: slot r_r + d_bar_i, feed-forward v_r (a_r)
                     vc_setpoint_into(i, ro[RO_R:RO_R + 3], ro[RO_V:RO_V + 3], ro[RO_A:RO_A + 3], c_vc, sp)
-                    stack_outer(t, meas[i, M_P:M_P + 3], meas[i, M_V:M_V + 3], meas[i, M_A:M_A + 3], SP_POSITION, sp,
+                    stack_outer(t, meas[i, M_P:M_P + 3], meas[i, M_V:M_V + 3], meas[i, M_A:M_A + 3], _SP_POSITION, sp,
                                 stc[i], sts[i])
                     for j in range(3):  # thrust_force_setpoint
                         thrust_cmd[i, j] = sts[i, SS_THR_SP + j] * stc[i, SC_THRUST_FULL]

@@ -23,7 +23,7 @@ WARMUP_TIMEOUT_S = 1200.0
 _WARM = Path(__file__).resolve().parent / "warm_kernels.py"
 
 
-def _warm_up(session) -> str:
+def _warm_up() -> str:
     import slungload
 
     pkg_root = str(Path(slungload.__file__).resolve().parents[1])
@@ -31,19 +31,22 @@ def _warm_up(session) -> str:
     t0 = time.perf_counter()
     procs = {g: subprocess.Popen([sys.executable, str(_WARM), g], env=env, stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True) for g in ("pointmass", "hifi")}
-    failed = []
+    failed, done = [], []
     for g, p in procs.items():
         try:
             out, _ = p.communicate(timeout=max(1.0, WARMUP_TIMEOUT_S - (time.perf_counter() - t0)))
         except subprocess.TimeoutExpired:
             p.kill()
             out, _ = p.communicate()
+        last = out.strip().splitlines()[-1] if out and out.strip() else ""
         if p.returncode != 0:
-            failed.append(f"{g} (exit {p.returncode}): {out.strip().splitlines()[-1:] if out else ''}")
+            failed.append(f"{g} (exit {p.returncode}): {last}")
+        else:
+            done.append(last)
     took = time.perf_counter() - t0
     if failed:
         return f"numba warm-up failed after {took:.0f} s, the tests compile themselves: {'; '.join(failed)}"
-    return f"numba warm-up: {took:.1f} s (two processes)"
+    return f"numba warm-up: {took:.1f} s ({'; '.join(done)})"
 
 
 def pytest_collection_finish(session):
@@ -52,7 +55,7 @@ def pytest_collection_finish(session):
         return
     if mode != "1" and len(session.items) < WARMUP_MIN_TESTS:
         return
-    line = _warm_up(session)
+    line = _warm_up()
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:
         reporter.write_line(line)

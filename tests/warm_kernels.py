@@ -5,9 +5,11 @@ the two groups in two processes side by side before a broad test session, so tha
 cold compile (most of a cold suite, docs/performance.md) uses both cores instead of one; the
 tests then load the kernels from the cache. The flights are the tests' own kinds (both plants,
 both loops, every built-in controller, the on-board estimator) and as short as compiling allows:
-they check nothing. The shared callees of both compiled loops (the CTC and SDC updates, the link,
-the reference) come first in the point-mass group, so the hi-fi group, which starts with the
-reference loop's plant and flight stacks, mostly finds them cached when its compiled loop needs them.
+they check nothing. The callees the two compiled loops share (the CTC and SDC updates, the link,
+the reference) come first in the point-mass group and the hi-fi plant and flight stacks first in
+the hi-fi group, so each group mostly finds the other's kernels cached when it needs them (a
+kernel both compile at once is compiled twice, no harm done). The groups cost about the same
+(~80 and ~130 s of CPU cold, before the estimator flight moved to the point-mass group).
 """
 from __future__ import annotations
 
@@ -48,4 +50,4 @@ GROUPS = {"pointmass": pointmass, "hifi": hifi}
 if __name__ == "__main__":
     t0 = time.perf_counter()
     GROUPS[sys.argv[1]]()
-    print(f"warm {sys.argv[1]}: {time.perf_counter() - t0:.1f} s")
+    print(f"warm {sys.argv[1]}: {time.perf_counter() - t0:.1f} s wall, {time.process_time():.1f} s CPU")

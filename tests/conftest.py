@@ -4,7 +4,7 @@ On a cold cache most of the suite's time is numba compiling kernels at their fir
 one pytest process, on one core (docs/performance.md, "Numba's cache"). When the session holds at
 least WARMUP_MIN_TESTS tests, two processes fly tests/warm_kernels.py's two groups of short
 flights side by side first; they write the kernels to the on-disk cache, and the tests load them
-(about a second in all on a warm cache). The same package the tests import is flown (its folder
+(~2 s of CPU per process on a warm cache). The same package the tests import is flown (its folder
 goes first on the children's PYTHONPATH), so the cache directory is the tests' own.
 
 SLUNGLOAD_TEST_WARMUP=0 skips the warm-up, =1 runs it for any session. A failed warm-up is

@@ -9,7 +9,7 @@ they check nothing. The callees the two compiled loops share (the CTC and SDC up
 the reference) come first in the point-mass group and the hi-fi plant and flight stacks first in
 the hi-fi group, so each group mostly finds the other's kernels cached when it needs them (a
 kernel both compile at once is compiled twice, no harm done). The groups cost about the same
-(~80 and ~130 s of CPU cold, before the estimator flight moved to the point-mass group).
+(cold: 107 s of CPU for the point-mass group, 130 s for the hi-fi one; warm: ~2 s each).
 """
 from __future__ import annotations
 

@@ -180,15 +180,24 @@ def test_px4_equivalent_gains():
     assert eq["z"] == pytest.approx((4.0 * 1.0 + 2.0, 4.0, 2.0))
 
 
-def test_cli_tune_json(capsys):
+def test_cli_tune_json(capsys, tmp_path):
+    """The cheapest tune through the CLI: strict JSON on stdout, and --write's fragment loads back."""
     import argparse
 
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="command")
     tcli.add_tune_parser(sub)
+    frag = tmp_path / "tuned.toml"
     args = ap.parse_args(["tune", "tc1", "--controller", "sdc", "--maxiter", "1", "--popsize", "2",
-                          "--no-polish", "--json"])
+                          "--no-polish", "--json", "--write", str(frag)])
     assert args.func(args) == 0
-    out = json.loads(capsys.readouterr().out)
+
+    def refuse(token):
+        raise ValueError(token)
+
+    out = json.loads(capsys.readouterr().out, parse_constant=refuse)  # strict: no NaN/Infinity tokens
     assert out["scenario"] == "tc1" and out["controller"] == "sdc"
     assert {"k_p", "k_swing"} <= set(out["tuned"]["gains"])
+    back = load_scenario("tc1", **tn.fragment_settings(frag.read_text())).sdc
+    for f in tn.TUNED_FIELDS["sdc"]:
+        np.testing.assert_array_equal(np.asarray(getattr(back, f)), np.asarray(out["tuned"]["gains"][f]))

@@ -5,14 +5,16 @@
     slungload run SCENARIO [--controller ctc|vc|sdc] [--model hifi|pointmass] [--reference KIND]
                   [--t-final S] [--seed N] [--set KEY=VALUE ...] [--out DIR [--csv] [--record-rate HZ]] [--json]
     slungload reproduce [--out DIR] [--quick] [--references step,quintic,px4] [--workers N] [--set KEY=VALUE ...]
-    slungload campaign FILE [--out DIR] [--workers N] [--scheduler ADDRESS] [--dask-local N]
-    slungload tune SCENARIO [--controller ctc|sdc] [--set KEY=VALUE ...] [--json]
-    slungload plot RUN [--out DIR]
+    slungload frontier SCENARIO [--zeta-max DEG] [--out DIR] [--workers N] [--json]
+    slungload campaign FILE [--out DIR] [--workers N | --dask-local N | --scheduler ADDRESS] [--dry-run]
+    slungload tune SCENARIO [--controller ctc|sdc] [--set KEY=VALUE ...] [--write FILE] [--json]
+    slungload plot RUN [--out DIR] [--only LIST]
     slungload animate RUN --out FILE.mp4|.gif|.html
     slungload scenarios
     slungload --version
 
-SCENARIO is a shipped name (``tc1``, ``tc2``) or a path to a TOML file. ``--set KEY=VALUE``
+``slungload COMMAND --help`` lists every option of a command. SCENARIO is a shipped name
+(``slungload scenarios``: tc1, tc2, ...) or a path to a TOML file. ``--set KEY=VALUE``
 (repeatable) changes one value of it: KEY is the dotted path the Python API uses
 (``payload.mass``, ``reference.kind``), VALUE a TOML value (a bare word is a string). A bad key
 or value is refused like a bad file.
@@ -20,9 +22,12 @@ or value is refused like a bad file.
 Exit status: 0 done; 1 an internal error (a bug: please report the traceback); 2 refused (a
 bad scenario, option or output place, named with its value and the reason, before any work);
 3 ``run``: the flight ended in failure (diverged, solver_failed, crashed, cannot_hover; the
-indicators and --out are still written), ``campaign``: workers cannot start; 4 an output could
-not be written (disk full, ...); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
-``--json`` output is strict JSON: a number that is not finite is written as ``null``.
+indicators and --out are still written), ``reproduce --strict``: a run failed, ``campaign``:
+workers cannot start; 4 an output could not be written (disk full, ...); 130 interrupted
+(Ctrl-C), 141 stdout closed by its reader (``| head``: no traceback), 143 terminated (SIGTERM).
+``--json`` output is strict JSON: a number that is not finite is written as ``null``. Progress
+and messages go to stderr (bars only on a terminal), results to stdout. On a cold kernel cache
+a command says "compiling numba kernels ..." once on stderr before the first compile.
 """
 from __future__ import annotations
 
@@ -39,8 +44,13 @@ from slungload.control import registry
 from slungload.scenario.spec import ScenarioError
 
 
+EXIT_PIPE = 141  # 128 + SIGPIPE: what a shell reports for a writer whose reader left (``| head``)
+
+
 def _fmt_vec(v, digits=4):
-    return "[" + ", ".join(f"{x:.{digits}f}" for x in np.asarray(v, float)) + "]"
+    from slungload.fmt import fvec
+
+    return fvec(v, digits)
 
 
 def strict_json(obj):
@@ -78,6 +88,7 @@ def _json_default(o):
 # --------------------------------------------------------------------------- geometry
 def cmd_geometry(args) -> int:
     from slungload import load_scenario
+    from slungload.fmt import fnum
     from slungload.model.geometry import trim_for
 
     sc = load_scenario(args.scenario, **settings_dict(args.set))
@@ -103,8 +114,8 @@ def cmd_geometry(args) -> int:
     for i in range(tr.d_bar.shape[0]):
         loaded = "" if hasattr(tr, "coefficients") else f", L̄ = {tr.L_bar[i]:.6f} m, tension {tr.tension[i]:.2f} N"
         print(f"vehicle {i + 1}: d̄ = {_fmt_vec(tr.d_bar[i])} m, c̄ = {_fmt_vec(tr.c_bar[i])} m, "
-              f"ū = {_fmt_vec(tr.u_bar[i], 2)} N, trim roll/pitch = {tr.euler[i, 0]:+.4f}/{tr.euler[i, 1]:+.4f} rad"
-              + loaded)
+              f"ū = {_fmt_vec(tr.u_bar[i], 2)} N, trim roll/pitch = {fnum(tr.euler[i, 0], '+.4f')}/"
+              f"{fnum(tr.euler[i, 1], '+.4f')} rad" + loaded)
     print(f"load offset from P_r at trim: {_fmt_vec(tr.load_offset)} m")
     return 0
 
@@ -113,6 +124,7 @@ def cmd_geometry(args) -> int:
 def cmd_analyze(args) -> int:
     from slungload import load_scenario
     from slungload.analysis.closed_loop import analyze
+    from slungload.fmt import fnum
 
     sc = load_scenario(args.scenario, **settings_dict(args.set))
     res = analyze(sc)
@@ -124,15 +136,18 @@ def cmd_analyze(args) -> int:
     print("\nPredicted by the paper (Appendix B):")
     slow = sorted({(round(a, 4), round(abs(b), 4)) for a, b in res["predicted"]["slow"]})
     fast = sorted({(round(a, 4), round(abs(b), 4)) for a, b in res["predicted"]["fast"]})
-    print("  slow, eig H (A17):  " + ", ".join(f"{a:+.4f} ± {b:.4f}i" if b else f"{a:+.4f}" for a, b in slow))
-    print("  fast, eig H̄ (A19): " + ", ".join(f"{a:+.4f} ± {b:.4f}i" if b else f"{a:+.4f}" for a, b in fast))
+    print("  slow, eig H (A17):  " + ", ".join(f"{fnum(a, '+.4f')} ± {b:.4f}i" if b else fnum(a, "+.4f")
+                                               for a, b in slow))
+    print("  fast, eig H̄ (A19): " + ", ".join(f"{fnum(a, '+.4f')} ± {b:.4f}i" if b else fnum(a, "+.4f")
+                                               for a, b in fast))
     print("\nFull coupled closed loop (point-mass plant + continuous CTC, no drag, linearised at trim):")
     print(f"  {'real [1/s]':>11} {'imag [rad/s]':>13} {'damping':>8} {'tau [s]':>10}  mode")
     for m in res["closed_loop"]:
         if m["im"] < 0:
             continue
         im = f"±{m['im']:.4f}" if m["im"] > 0 else "0"
-        print(f"  {m['re']:11.5f} {im:>13} {m['damping']:8.4f} {m['time_constant_s']:10.2f}  {m['mode']}")
+        print(f"  {fnum(m['re'], '11.5f')} {im:>13} {fnum(m['damping'], '8.4f')} "
+              f"{fnum(m['time_constant_s'], '10.2f')}  {m['mode']}")
     print("\n" + res["separation"]["text"])
     return 0
 
@@ -142,6 +157,7 @@ def cmd_run(args) -> int:
     from pathlib import Path
 
     from slungload import load_scenario
+    from slungload.fmt import fnum
     from slungload.fsio import OutputError, atomic_path, check_output_dir, inside
     from slungload.sim import run
 
@@ -175,7 +191,15 @@ def cmd_run(args) -> int:
             paths[kind] = path
     print(f"flying {sc.name} ({sc.model} plant, {sc.controller.upper()}, reference {sc.reference.kind}, "
           f"{sc.sim.t_final:g} s) ...", file=sys.stderr)
-    res = run(sc)
+    from slungload.progress import bar
+
+    with bar(total=float(sc.sim.t_final), desc=f"{sc.name} {sc.controller}", unit="s sim",
+             bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s sim [{elapsed}<{remaining}]") as b:
+        def progress(t):  # the hi-fi loops call it once per simulated second
+            b.update(t - b.n)
+
+        # a bar on a terminal only; the point-mass loop takes no progress callback (hi-fi only)
+        res = run(sc, progress=progress) if sc.model == "hifi" and not b.disable else run(sc)
     print(f"ended: {res.end_reason.value} {res.message} after {res.t[-1] if len(res.t) else 0:.2f} s simulated "
           f"in {res.wall_time:.2f} s wall", file=sys.stderr)
     try:
@@ -201,7 +225,7 @@ def cmd_run(args) -> int:
         print(dumps(summary))
     else:
         for k, v in ind.items():
-            print(f"  {k:>14s} = {v:.6g}" if isinstance(v, (int, float)) else f"  {k:>14s} = {v}")
+            print(f"  {k:>14s} = {fnum(v, '.6g')}" if isinstance(v, (int, float)) else f"  {k:>14s} = {v}")
     if paths:
         from slungload.scenario.loader import scenario_to_dict
 
@@ -314,20 +338,29 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"slungload {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    g = sub.add_parser("geometry", help="formation geometry and trim (Lemma 1 for two vehicles)")
-    g.add_argument("scenario")
+
+    def parser(name, help, exits="0 done, 2 refused (a bad scenario or option)"):
+        return sub.add_parser(name, help=help, description=f"{help[0].upper()}{help[1:]}.\n\nExit status: {exits}.",
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    scenario_help = "shipped scenario name (slungload scenarios) or a TOML file"
+    g = parser("geometry", "formation geometry and trim (Lemma 1 for two vehicles)")
+    g.add_argument("scenario", help=scenario_help)
     add_set_option(g)
-    g.add_argument("--json", action="store_true")
+    g.add_argument("--json", action="store_true", help="print the trim as strict JSON")
     g.set_defaults(func=cmd_geometry)
-    a = sub.add_parser("analyze", help="predicted spectra and the coupled closed loop")
-    a.add_argument("scenario")
+    a = parser("analyze", "predicted spectra and the coupled closed loop")
+    a.add_argument("scenario", help=scenario_help)
     add_set_option(a)
-    a.add_argument("--json", action="store_true")
+    a.add_argument("--json", action="store_true", help="print the spectra as strict JSON")
     a.set_defaults(func=cmd_analyze)
-    r = sub.add_parser("run", help="fly one scenario and print its indicators")
-    r.add_argument("scenario")
-    r.add_argument("--controller", choices=registry.names())
-    r.add_argument("--model", choices=["hifi", "pointmass"])
+    r = parser("run", "fly one scenario and print its indicators",
+               "0 done, 2 refused (before the flight: the scenario, an option or --out),\n3 the flight "
+               "ended in failure (indicators and --out still written), 4 an output could\nnot be written, "
+               "130 interrupted")
+    r.add_argument("scenario", help=scenario_help)
+    r.add_argument("--controller", choices=registry.names(), help="controller (default: the scenario's)")
+    r.add_argument("--model", choices=["hifi", "pointmass"], help="plant (default: the scenario's)")
     r.add_argument("--reference", help="reference.kind (step, quintic, px4, ...)")
     r.add_argument("--t-final", type=float, help="sim.t_final [s]")
     r.add_argument("--seed", type=int, help="sim.seed")
@@ -339,15 +372,17 @@ def build_parser() -> argparse.ArgumentParser:
                                                      "plant step, 200 Hz)")
     r.add_argument("--json", action="store_true", help="print the summary as strict JSON")
     r.set_defaults(func=cmd_run)
-    s = sub.add_parser("scenarios", help="list the shipped scenarios")
+    s = parser("scenarios", "list the shipped scenarios", "0")
     s.set_defaults(func=cmd_scenarios)
-    pl = sub.add_parser("plot", help="plot a saved run (PNG): swing, tensions, thrust, attitude, errors, track")
+    pl = parser("plot", "plot a saved run (PNG): swing, tensions, thrust, attitude, errors, track",
+                "0 done, 2 refused (the run file or an option)")
     pl.add_argument("run", help="run file: .parquet or .csv with Result.to_dataframe() columns")
     pl.add_argument("--out", help="folder for the PNG files (default: <run stem>-plots beside the run)")
     pl.add_argument("--only", help="comma-separated subset of: swing,tension,thrust,attitude,position_error,"
                                    "ground_track")
     pl.set_defaults(func=cmd_plot)
-    an = sub.add_parser("animate", help="3-D animation of a saved run: MP4/GIF video or offline HTML viewer")
+    an = parser("animate", "3-D animation of a saved run: MP4/GIF video or offline HTML viewer",
+                "0 done, 2 refused (the run file or an option), 4 the file could not be written")
     an.add_argument("run", help="run file: .parquet or .csv with Result.to_dataframe() columns")
     an.add_argument("--out", required=True, help="output file; its suffix picks the format: .mp4, .gif, .html")
     an.add_argument("--fps", type=float, help="frames per second of playback (default 20 MP4, 10 GIF and HTML)")
@@ -392,6 +427,39 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _stdout_gone() -> bool:
+    """Whether the reader of stdout has gone (``slungload ... | head``): a pipe whose read end
+    is closed polls as POLLERR; where poll cannot tell, a flush that fails says the same."""
+    try:
+        import select
+
+        fd = sys.stdout.fileno()
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        return any(ev & select.POLLERR for _, ev in poller.poll(0))
+    except (AttributeError, OSError, ValueError):
+        pass
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return True
+    except (OSError, ValueError, AttributeError):
+        return False
+    return False
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush raises nothing."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -399,11 +467,28 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():  # SIGTERM: the same clean stop as Ctrl-C
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return int(args.func(args) or 0)
+        from slungload.kernel_cache import announce_compiles
+
+        announce_compiles()  # one stderr line when this process compiles the kernels (cold cache)
+    except Exception:  # the message is a courtesy; numba's event API may change
+        pass
+    try:
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+        return code
     except ScenarioError as exc:
         print(f"slungload: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        if _stdout_gone():  # the reader of stdout left (| head): stop quietly, as a killed pipe writer
+            _quiet_stdout()
+            return EXIT_PIPE
+        print("slungload: error: broken pipe", file=sys.stderr)
+        return 4
     except OSError as exc:  # disk full, a file vanished: a message, not a traceback
+        if _stdout_gone():
+            _quiet_stdout()
+            return EXIT_PIPE
         print(f"slungload: error: {exc}", file=sys.stderr)
         return 4
     except KeyboardInterrupt as exc:

@@ -175,3 +175,104 @@ def install() -> None:
 def locator_class():
     """The installed locator class (None before :func:`install`)."""
     return _INSTALLED[0] if _INSTALLED else None
+
+
+# --------------------------------------------------------------------------- is the cache cold?
+# The one line a command writes on stderr before numba compiles this package's kernels (issue 17).
+COMPILE_MESSAGE = ("compiling numba kernels ... (once per machine and slungload version, about a minute "
+                   "per process on 2 cores; cached after that)")
+LOOP_KERNELS = {"hifi": "hifi_chunk", "pointmass": "pointmass_chunk"}  # sim/fast_loops.py, per plant
+_ANNOUNCED: list = []  # once per process: the message has been written
+
+
+def kernel_cached(dispatcher) -> bool | None:
+    """Whether numba's on-disk cache holds ``dispatcher`` compiled for this machine from its source
+    as it is now: numba's own index, read as ``Dispatcher.compile`` reads it before compiling
+    (its source stamp, numba version, the bytecode hash and this CPU's codegen key must match).
+
+    True: at least one signature is cached, so a call loads it instead of compiling; False: a
+    call compiles; None: not a cached kernel, or numba's cache layout is not the one known here.
+    """
+    try:
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()  # {} when absent, stale (source stamp) or of another numba
+        codegen = dispatcher.targetctx.codegen()
+        want = cache._index_key(None, codegen)[1:]  # (codegen.magic_tuple(), bytecode hashes)
+    except (AttributeError, TypeError, OSError, EOFError, ValueError, ImportError):
+        return None
+    return any(isinstance(k, tuple) and tuple(k[1:]) == tuple(want) for k in index)
+
+
+def loop_kernels_cached(models=("hifi",)) -> bool | None:
+    """Whether the compiled loop of every plant in ``models`` ('hifi', 'pointmass') is cached
+    (:func:`kernel_cached` of ``sim/fast_loops``' chunk kernels, which inline or call every
+    kernel a flight runs). None when that cannot be told."""
+    from slungload.sim import fast_loops
+
+    states = [kernel_cached(getattr(fast_loops, LOOP_KERNELS[m])) for m in dict.fromkeys(models)]
+    if any(s is None for s in states):
+        return None
+    return all(states)
+
+
+def say_compiling(stream=None) -> bool:
+    """Write :data:`COMPILE_MESSAGE` on ``stream`` (default stderr), once per process; True if written now."""
+    if _ANNOUNCED:
+        return False
+    _ANNOUNCED.append(True)
+    try:
+        print(COMPILE_MESSAGE, file=stream if stream is not None else sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass  # a closed stderr never stops a command
+    return True
+
+
+def announce_if_cold(models=("hifi",), stream=None) -> bool:
+    """Before worker processes fly ``models``: :func:`say_compiling` when their loop is not cached
+    (the workers compile it; each worker compiles alone until one has saved it). True if said."""
+    try:
+        cached = loop_kernels_cached(models)
+    except Exception:  # a look at the cache never stops a command
+        cached = None
+    return cached is False and say_compiling(stream)
+
+
+def announce_compiles(stream=None) -> None:
+    """Say :data:`COMPILE_MESSAGE` the moment this process first compiles one of this package's
+    kernels: a listener on numba's ``numba:compile`` event, which ``Dispatcher.compile`` raises
+    only after the on-disk cache had no entry (a cache hit raises none). Once per process."""
+    from numba.core import event
+
+    cls = _listener_class()
+    if any(isinstance(x, cls) for x in event._registered.get("numba:compile", ())):
+        return
+    event.register("numba:compile", cls(stream))
+
+
+def _is_ours(dispatcher) -> bool:
+    mod = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    return mod == "slungload" or mod.startswith("slungload.")
+
+
+def _make_listener_class():
+    from numba.core import event
+
+    class CompileListener(event.Listener):
+        def __init__(self, stream=None):
+            self.stream = stream
+
+        def on_start(self, ev):
+            data = ev.data if isinstance(ev.data, dict) else {}
+            if not _ANNOUNCED and _is_ours(data.get("dispatcher")):
+                say_compiling(self.stream)
+
+        def on_end(self, ev):
+            pass
+
+    return CompileListener
+
+
+@functools.lru_cache(maxsize=1)
+def _listener_class():
+    """The listener class, built on first use (numba is not imported with this module)."""
+    return _make_listener_class()

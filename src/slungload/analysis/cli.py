@@ -1,9 +1,10 @@
-"""``slungload tune SCENARIO [--controller ctc|sdc] [--json]``: the command line of :mod:`slungload.analysis.tune`.
+"""``slungload tune SCENARIO [--controller ctc|sdc] [--write FILE] [--json]``: the command line of
+:mod:`slungload.analysis.tune`.
 """
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 
 import numpy as np
 
@@ -14,24 +15,50 @@ from slungload.analysis.tune import TuneSettings, tune
 def _print_modes(title, modes):
     print(f"  {title}")
     print(f"    {'real [1/s]':>11} {'imag [rad/s]':>13} {'damping':>8} {'swing':>6}  mode")
+    from slungload.fmt import fnum
+
     for m in modes:
         if m.eigenvalue.imag < 0 or abs(m.eigenvalue) > 60:
             continue
         im = f"±{m.eigenvalue.imag:.4f}" if m.eigenvalue.imag > 0 else "0"
-        print(f"    {m.eigenvalue.real:11.5f} {im:>13} {m.damping:8.4f} {m.shares.get('swing', 0.0):6.2f}  {m.mode}")
+        print(f"    {fnum(m.eigenvalue.real, '11.5f')} {im:>13} {fnum(m.damping, '8.4f')} "
+              f"{fnum(m.shares.get('swing', 0.0), '6.2f')}  {m.mode}")
 
 
 def cmd_tune(args) -> int:
+    from pathlib import Path
+
     from slungload import load_scenario
     from slungload.argtypes import settings_dict
+    from slungload.cli import dumps
+    from slungload.fsio import OutputError, atomic_path
+    from slungload.progress import bar
 
     sc = load_scenario(args.scenario, **settings_dict(getattr(args, "set", None)))
     st = TuneSettings(cog_time_constant=args.cog_time_constant, tilt_budget_deg=args.tilt_budget,
                       min_stiffness=args.min_stiffness,
                       maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish)
-    r = tune(sc, args.controller, st)
+    write = Path(args.write) if getattr(args, "write", None) else None
+    if write is not None:  # refused before the tune, not after minutes of it
+        if write.is_dir():
+            raise OutputError("--write", str(write), "is a folder; give a file name, e.g. tuned.toml")
+        if not write.parent.is_dir():
+            raise OutputError("--write", str(write), f"its folder {str(write.parent)!r} does not exist")
+    with bar(total=st.maxiter, desc=f"tune {args.controller}", unit="gen") as b:
+        def progress(generation, best):
+            b.update(1)
+            b.set_postfix_str(f"objective {best:.4f}" + (", polishing (L-BFGS-B)" if generation >= st.maxiter
+                                                          and st.polish else ""))
+
+        # the progress callback costs one objective evaluation per generation: only for a visible bar
+        r = tune(sc, args.controller, st, progress=progress if not b.disable else None)
+    if write is not None:
+        with atomic_path(write) as tmp:
+            Path(tmp).write_text(r.fragment(sc.name), encoding="utf-8")
+        print(f"written: {write} (the tuned gains as a scenario fragment, [{'sdc' if r.controller == 'sdc' else 'gains'}])",
+              file=sys.stderr)
     if args.json:
-        print(json.dumps({"scenario": sc.name, **r.to_dict()}, indent=2, default=_json_default))
+        print(dumps({"scenario": sc.name, **r.to_dict()}))
         return 0
     print(r.text)
     print(f"\ntuned gains ({r.controller}):")
@@ -50,21 +77,18 @@ def cmd_tune(args) -> int:
     return 0
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    raise TypeError(type(o).__name__)
-
-
 def add_tune_parser(subparsers) -> argparse.ArgumentParser:
-    """Register ``slungload tune SCENARIO [--controller ctc|sdc] [--json]``."""
-    p = subparsers.add_parser("tune", help="choose gains on the coupled closed loop (linearised, with delay)")
-    p.add_argument("scenario")
-    p.add_argument("--controller", choices=["sdc", "ctc"], default="sdc")
+    """Register ``slungload tune SCENARIO [--controller ctc|sdc] [--write FILE] [--json]``."""
+    p = subparsers.add_parser(
+        "tune", help="choose gains on the coupled closed loop (linearised, with delay)",
+        description="Choose the SDC's or the CTC's gains on the linearised coupled closed loop\n"
+                    "(docs/improved-controller.md). Differential evolution with a fixed seed: the same\n"
+                    "scenario, options and seed give the same gains. A progress bar shows on a terminal.\n\n"
+                    "Exit status: 0 done, 2 refused (a bad scenario, option or --write place), 4 an\n"
+                    "output could not be written, 130 interrupted.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", help="shipped scenario name (tc1, tc2) or a TOML file; its gains are the reference")
+    p.add_argument("--controller", choices=["sdc", "ctc"], default="sdc", help="whose gains (default sdc)")
     from slungload.argtypes import add_set_option
 
     add_set_option(p)
@@ -74,10 +98,14 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
                    help="SDC: k_p and k_i across the cable plane at least this fraction of PX4's (0: none)")
     p.add_argument("--tilt-budget", type=float, default=TuneSettings.tilt_budget_deg,
                    help="extra tilt allowed after a 10° swing or a 1 m offset [deg]")
-    p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter, help="differential-evolution generations")
-    p.add_argument("--popsize", type=int, default=TuneSettings.popsize)
+    p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter,
+                   help=f"differential-evolution generations (default {TuneSettings.maxiter})")
+    p.add_argument("--popsize", type=int, default=TuneSettings.popsize,
+                   help=f"differential-evolution population per parameter (default {TuneSettings.popsize})")
     p.add_argument("--no-polish", action="store_true", help="skip the final L-BFGS-B polish")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=int, default=TuneSettings.seed, help="optimiser seed (default 0)")
+    p.add_argument("--write", metavar="FILE",
+                   help="write the tuned gains as a scenario fragment (TOML table [sdc] or [gains]) to FILE")
+    p.add_argument("--json", action="store_true", help="print the result as strict JSON")
     p.set_defaults(func=cmd_tune)
     return p

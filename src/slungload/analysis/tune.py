@@ -92,6 +92,16 @@ class TuneResult:
     def gains(self):
         return self.tuned.gains
 
+    def fragment(self, scenario_name: str = "") -> str:
+        """The tuned gains as a scenario fragment (TOML, :func:`gains_fragment`)."""
+        st = self.settings
+        what = (f"slungload tune {scenario_name or '<scenario>'} --controller {self.controller}: seed {st.seed}, "
+                f"maxiter {st.maxiter}, popsize {st.popsize}{'' if st.polish else ', no polish'}, "
+                f"{self.loop} loop; constraints "
+                + ("all met" if all(self.constraints_met.values()) else
+                   "NOT met: " + ", ".join(k for k, v in self.constraints_met.items() if not v)))
+        return gains_fragment(self.controller, self.gains, what)
+
     def to_dict(self) -> dict:
         return {"controller": self.controller, "settings": dataclasses.asdict(self.settings),
                 "parameters": self.parameters, "constraints_met": self.constraints_met, "loop": self.loop,
@@ -243,3 +253,48 @@ def describe(r: TuneResult) -> str:
     if r.controller == "sdc":
         lines.append(line("CTC, paper gains", r.paper_ctc))
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- scenario fragment
+TUNED_FIELDS = {"sdc": ("k_p", "k_d", "k_i", "k_swing", "k_swing_p"),  # what place_sdc_gains sets
+                "ctc": ("k_delta", "k_eps", "k_rho", "k_sigma")}  # what _ctc_from sets (kz_scale kept)
+SECTION = {"sdc": "sdc", "ctc": "gains"}  # the scenario table holding them
+
+
+def _toml_value(v) -> str:
+    """A TOML literal of a number or a vector; repr keeps every bit (inf and nan are TOML too)."""
+    arr = np.asarray(v, dtype=float)
+    if arr.ndim == 0:
+        return repr(float(arr))
+    return "[" + ", ".join(repr(float(x)) for x in arr.reshape(-1)) + "]"
+
+
+def gains_fragment(controller: str, gains, comment: str = "") -> str:
+    """The gains ``tune`` chooses, as a scenario fragment (TOML): one table, ``[sdc]`` for the
+    SDC and ``[gains]`` for the CTC, holding only the tuned fields (:data:`TUNED_FIELDS`).
+
+    Appended to a scenario file that has no such table it is read as it stands; in one that has,
+    its keys replace that table's (the others keep their values). Each key is also a ``--set``
+    (listed in the header): ``--set sdc.k_p=[...]``. ``comment`` lines go first, as comments.
+    """
+    if controller not in TUNED_FIELDS:
+        raise ScenarioError("controller", controller, "tune knows 'sdc' and 'ctc'")
+    sec = SECTION[controller]
+    values = {f: _toml_value(getattr(gains, f)) for f in TUNED_FIELDS[controller]}
+    lines = [f"# {c}" if c else "#" for c in comment.splitlines()]
+    lines += [f"# Gains chosen by slungload tune, for a scenario's [{sec}] table: add the table to a scenario",
+              "# file that has none, or set these keys in the one it has (its other keys keep their values).",
+              "# The same as options of any command that takes a scenario:",
+              "#   " + " ".join(f"--set {sec}.{k}={v.replace(' ', '')}" for k, v in values.items()),
+              f"[{sec}]"]
+    lines += [f"{k} = {v}" for k, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
+def fragment_settings(text: str) -> dict:
+    """The dotted overrides of a fragment (``{"sdc.k_p": [...], ...}``), as ``load_scenario`` and
+    ``--set`` take them."""
+    import tomllib
+
+    data = tomllib.loads(text)
+    return {f"{sec}.{k}": v for sec, table in data.items() for k, v in table.items()}

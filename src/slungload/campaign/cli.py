@@ -91,6 +91,10 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         print(f"slungload campaign: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:
+        from slungload.cli import _stdout_gone
+
+        if isinstance(exc, BrokenPipeError) and _stdout_gone():
+            raise  # stdout's reader left (| head): slungload.cli.main stops quietly
         print(f"slungload campaign: error: {exc}", file=sys.stderr)
         return 4
     except KeyboardInterrupt as exc:

@@ -57,29 +57,40 @@ class CampaignOutcome:
 
 
 class Progress:
-    """One status line on ``stream``: runs done / total, failures, rate and ETA."""
+    """One status line on ``stream``: runs done / total, failures, rate and ETA.
+
+    Rate and ETA are :class:`slungload.progress.RunEta`'s on the runs' planned simulated seconds
+    (``sizes``, default 1 each): a worker's first run (its start-up, a cold kernel compile) does
+    not set them.
+    """
 
     def __init__(self, name: str, total: int, already: int, todo: int, stream: TextIO | None = None,
-                 every: float = 2.0):
+                 every: float = 2.0, sizes=None, workers: int = 1):
+        from slungload.progress import RunEta
+
         self.name, self.total, self.already, self.todo = name, total, already, todo
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.every = every  # seconds between lines when not on a terminal
         self.done = self.failed = 0
-        self.t0 = time.monotonic()
+        self.sizes = list(sizes) if sizes is not None else [1.0] * todo
+        self.estimate = RunEta(self.sizes, workers)
         self._last = -math.inf
 
     def line(self) -> str:
-        elapsed = time.monotonic() - self.t0
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = self.todo - self.done
-        eta = _duration(left / rate) if rate > 0 else "?"
-        return (f"campaign {self.name}: {self.already + self.done}/{self.total} runs "
-                f"({self.done} now, {self.failed} failed), {rate * 60:.1f} runs/min, ETA {eta}")
+        from slungload.progress import clock_text
 
-    def update(self, row: dict) -> None:
+        rate = self.estimate.runs_per_minute()
+        eta = self.estimate.eta()
+        rate_text = f"{rate:.1f} runs/min" if math.isfinite(rate) else "? runs/min"
+        return (f"campaign {self.name}: {self.already + self.done}/{self.total} runs "
+                f"({self.done} now, {self.failed} failed), {rate_text}, ETA {clock_text(eta)}")
+
+    def update(self, row: dict, size: float | None = None) -> None:
         self.done += 1
         self.failed += bool(row.get("failed"))
+        wall = row.get("wall_time", math.nan)
+        self.estimate.finished(size, float(wall) if isinstance(wall, (int, float)) else math.nan)
         now = time.monotonic()
         if self.tty:
             self.stream.write("\r" + self.line() + "\x1b[K")
@@ -95,9 +106,17 @@ class Progress:
             self.stream.flush()
 
 
-def _duration(s: float) -> str:
-    s = int(round(s))
-    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+def _planned_seconds(spec: CampaignSpec, run: RunSpec) -> float:
+    """The simulated seconds ``run`` asks for: a varied or overridden sim.t_final, else the base's."""
+    try:
+        return float(run.params.get("sim.t_final", spec.base.sim.t_final))
+    except (TypeError, ValueError, AttributeError):
+        return 1.0
+
+
+def _models(spec: CampaignSpec, runs) -> tuple[str, ...]:
+    """The plants ``runs`` fly (a varied ``model`` included)."""
+    return tuple(dict.fromkeys(str(r.params.get("model", spec.base.model)) for r in runs))
 
 
 def default_out_dir(spec: CampaignSpec) -> Path:
@@ -167,7 +186,16 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
             todo = todo[:max_runs]
 
         stream = None if progress is False else (sys.stderr if progress is True else progress)
-        bar = Progress(spec.name, len(plan), n_skipped, len(todo), stream) if stream is not None else None
+        local = client is None and scheduler is None
+        n_workers = (int(dask_local) if dask_local is not None else
+                     min(int(workers or os.cpu_count() or 1), max(1, len(todo))))
+        size_of = {r.run_id: _planned_seconds(spec, r) for r in todo}
+        bar = Progress(spec.name, len(plan), n_skipped, len(todo), stream, sizes=list(size_of.values()),
+                       workers=n_workers) if stream is not None else None
+        if bar is not None and todo and local:  # remote Dask workers: their caches are not ours to read
+            from slungload.kernel_cache import announce_if_cold
+
+            announce_if_cold(_models(spec, todo), stream)
         n_executed = 0
 
         def record(row: dict) -> None:
@@ -175,7 +203,7 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path | None = N
             store.add(row)
             n_executed += 1
             if bar is not None:
-                bar.update(row)
+                bar.update(row, size_of.get(row.get("run_id")))
             if on_row is not None:
                 on_row(row)
 

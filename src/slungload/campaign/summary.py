@@ -6,6 +6,8 @@ compared pairwise, sample by sample (mean of the paired difference and its stand
 """
 from __future__ import annotations
 
+import functools
+import inspect
 import re
 from pathlib import Path
 
@@ -38,6 +40,43 @@ def _label(indicator: str) -> str:
         return indicator
     unit = INDICATOR_UNITS.get(indicator)
     return f"{indicator} [{unit}]" if unit else indicator
+
+
+_UNIT_RE = re.compile(r"\[([^\]_,]{1,16})\]")  # '[kg]', '[N s/m]'; not '[J11, J22]' nor '[K_delta K_eps]'
+
+
+
+@functools.lru_cache(maxsize=None)
+def _field_units(cls) -> dict:
+    """{field: unit} of a scenario section, read from the ``# ... [unit]`` comments of its fields
+    (scenario/spec.py, scenario/gains.py write every unit there; ``[-]``: dimensionless)."""
+    try:
+        lines = inspect.getsource(cls).splitlines()
+    except (OSError, TypeError):
+        return {}
+    out = {}
+    for line in lines:
+        m = re.match(r"\s+(\w+)\s*:[^#]*#(.*)$", line)
+        if m:
+            units = _UNIT_RE.findall(m.group(2))
+            if units:
+                out[m.group(1)] = units[-1].strip()
+    return out
+
+
+def field_unit(path: str) -> str | None:
+    """The unit of a dotted scenario field (``payload.mass`` -> 'kg', ``initial.load_offset[1]`` -> 'm')."""
+    from slungload.scenario.loader import SECTIONS
+
+    sec, _, name = re.sub(r"\[\d+\]", "", path).partition(".")
+    cls = SECTIONS.get(sec)
+    return _field_units(cls).get(name) if cls is not None and name else None
+
+
+def _param_label(path: str) -> str:
+    """'payload.mass [kg]'; 'gains.kz_scale [-]'; the bare path when no unit is written."""
+    unit = field_unit(path)
+    return f"{path} [{unit}]" if unit else path
 
 
 def _ok(table: pd.DataFrame) -> pd.DataFrame:
@@ -139,7 +178,7 @@ def plot_versus_parameters(table: pd.DataFrame, spec: CampaignSpec, folder: Path
                 ax.plot(x, sub[ind].to_numpy(dtype=float), ".", alpha=0.6, ms=4, label=c)
             if not numeric:
                 ax.set_xticks(range(len(cats)), cats)
-            ax.set_xlabel(p)
+            ax.set_xlabel(_param_label(p))
             ax.grid(alpha=0.3)
         axes[0].set_ylabel(_label(ind))
         axes[0].legend(fontsize=8)

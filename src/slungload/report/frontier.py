@@ -31,7 +31,6 @@ bound's t_m floor. JSON: ``{"zeta_max_deg", "bound_s", "best": [{"controller", "
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from dataclasses import dataclass
@@ -302,12 +301,14 @@ def _text(points, geometry, scenario, zeta_max) -> str:
 
 def cmd_frontier(args) -> int:
     from slungload import load_scenario
+    from slungload.cli import dumps  # strict JSON: NaN as null
 
     sc = load_scenario(args.scenario)
     geometry = scenario_geometry(sc)
     from slungload.report.reproduce import Progress
 
     progress = Progress([p for _, _, p in frontier_plans(args.scenario, args.quick)], args.workers)
+    progress.announce_compile()
     points = fly_frontier(args.scenario, workers=args.workers, quick=args.quick, progress=progress)
     out = Path(args.out) if args.out else None
     if out is not None:
@@ -322,23 +323,29 @@ def cmd_frontier(args) -> int:
         plot_fronts(points, geometry, f"{sc.name}: t_m against max ζ and I_ζ, hi-fi",
                     out / f"frontier_{sc.name}.png", args.zeta_max)
         if args.zeta_max is not None:
-            (out / f"frontier_{sc.name}.json").write_text(json.dumps(summary(points, geometry, args.zeta_max),
-                                                                     indent=2))
+            (out / f"frontier_{sc.name}.json").write_text(dumps(summary(points, geometry, args.zeta_max)))
     if args.json:
         zeta = args.zeta_max if args.zeta_max is not None else 2.0
-        print(json.dumps(summary(points, geometry, zeta), indent=2))
+        print(dumps(summary(points, geometry, zeta)))
     else:
         print(_text(points, geometry, sc.name, args.zeta_max))
     return 0
 
 
 def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
-    f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family")
-    f.add_argument("scenario")
+    from slungload.argtypes import positive_int
+
+    f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family",
+                              description="Fly the VC, the CTC and the SDC on every reference family (hi-fi plant)\n"
+                                          "and give the fastest t_m per swing bound.\n\n"
+                                          "Exit status: 0 done, 2 refused (a bad scenario or option), 4 an output\n"
+                                          "could not be written, 130 interrupted, 143 terminated.",
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    f.add_argument("scenario", help="shipped scenario name (tc1, tc2) or a TOML file")
     f.add_argument("--zeta-max", type=float, help="report the fastest t_m with max ζ ≤ this [deg]")
     f.add_argument("--json", action="store_true", help="print the issue-15 JSON (ζ_max 2° unless --zeta-max)")
     f.add_argument("--out", help="write frontier_<scenario>.{csv,png,json} here")
-    f.add_argument("--workers", type=int, default=2)
+    f.add_argument("--workers", type=positive_int, default=2, help="parallel runs in a process pool (default 2)")
     f.add_argument("--quick", action="store_true", help="one point per family (tests)")
     f.set_defaults(func=cmd_frontier)
     return f

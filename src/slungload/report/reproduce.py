@@ -85,26 +85,49 @@ def plan_runs(model: str = "hifi", references: Iterable[str] = REFERENCE_KINDS, 
 
 # --------------------------------------------------------------------------- progress
 def _clock(s: float) -> str:
-    if not math.isfinite(s):
-        return "?"
-    s = int(round(s))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+    from slungload.progress import clock_text
+
+    return clock_text(s)
+
+
+@functools.lru_cache(maxsize=None)
+def _file_t_final(test_case: str) -> float:
+    from slungload import load_scenario
+
+    return float(load_scenario(test_case).sim.t_final)
+
+
+def planned_seconds(plan: RunPlan) -> float:
+    """The simulated seconds ``plan`` asks for (its t_final, a sim.t_final override, or its file's)."""
+    over = dict(plan.overrides)
+    try:
+        return float(plan.t_final if plan.t_final is not None else over.get("sim.t_final")
+                     or _file_t_final(plan.test_case))
+    except Exception:  # an unloadable plan fails as a run; here it only weighs 1 s
+        return 1.0
 
 
 class Progress:
-    """stderr lines as runs finish: run k/N, name, how it ended, elapsed, ETA."""
+    """stderr lines as runs finish: run k/N, name, how it ended, elapsed, ETA.
+
+    The ETA is :class:`slungload.progress.RunEta` on the planned simulated seconds: the runs a
+    worker flew first (its start-up, a cold kernel compile) do not set the rate.
+    """
 
     def __init__(self, plans: Sequence[RunPlan], workers: int, stream: TextIO | None = None,
                  enabled: bool = True):
+        from slungload.progress import RunEta
+
         self.total = len(plans)
         self.to_fly = sum(p.available for p in plans)
         self.workers = max(1, workers)
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled
+        self.models = tuple(dict.fromkeys(p.model for p in plans if p.available))
         self.done = 0
         self.flown = 0
-        self.flown_wall = 0.0
         self.t0 = time.perf_counter()
+        self.estimate = RunEta([planned_seconds(p) for p in plans if p.available], self.workers)
         self.width = max((len(p.name) for p in plans), default=10)
 
     def _print(self, text: str) -> None:
@@ -114,25 +137,26 @@ class Progress:
     def start(self, model: str) -> None:
         self._print(f"reproduce: {self.total} runs ({self.to_fly} to fly on the {model} plant, "
                     f"{self.total - self.to_fly} not available on it) on {self.workers} worker(s)")
-        self._print("reproduce: on a new machine the first runs also compile the engine's kernels "
-                    "(a few minutes, once per machine; cached after that)")
+        self.announce_compile()
+
+    def announce_compile(self) -> None:
+        """The one-line compile message, when the plants' compiled loops are not cached yet."""
+        if self.enabled and self.to_fly:
+            from slungload.kernel_cache import announce_if_cold
+
+            announce_if_cold(self.models, self.stream)
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
 
     def eta(self) -> float:
-        remaining = self.to_fly - self.flown
-        if remaining <= 0:
-            return 0.0
-        if self.flown == 0:
-            return float("nan")
-        return self.flown_wall / self.flown * remaining / min(self.workers, remaining)
+        return self.estimate.eta()
 
     def update(self, rec: RunRecord) -> None:
         self.done += 1
         if rec.status != SKIPPED:
             self.flown += 1
-            self.flown_wall += rec.wall_time if math.isfinite(rec.wall_time) else 0.0
+            self.estimate.finished(planned_seconds(rec.plan), rec.wall_time)
         if rec.status == SKIPPED:
             how = "skipped: not available on this plant"
         elif rec.status == ERROR:

@@ -20,7 +20,7 @@ class CTCGains:
     k_eps: Any  # K_epsilon diagonal [1/s]
     k_rho: Any  # K_rho diagonal [1/s^2]
     k_sigma: Any  # K_sigma diagonal [1/s]
-    kz_scale: float = 1.0  # multiplies K_z = [K_delta K_eps] (Table 2's 0.8 / 1.2 cases)
+    kz_scale: float = 1.0  # multiplies K_z = [K_delta K_eps] (Table 2's 0.8 / 1.2 cases) [-]
 
     def __post_init__(self):
         for nm in ("k_delta", "k_eps", "k_rho", "k_sigma"):

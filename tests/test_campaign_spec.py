@@ -36,8 +36,9 @@ def campaign(**changes):
 
 def test_shipped_tc1_robustness_file():
     spec = load_campaign(Path(__file__).parents[1] / "campaigns" / "tc1-robustness.toml")
-    assert spec.controllers == ("ctc", "vc")
-    assert spec.n_runs == len(expand(spec)) == 200
+    assert spec.controllers == ("vc", "ctc", "sdc")  # the controllers that fly, the VC the baseline
+    assert spec.n_runs == len(expand(spec)) == 40 * 3
+    assert spec.overrides["reference.kind"] == "quintic" == spec.base.reference.kind  # one reference for all
     runs = expand(spec)
     kz = np.array([r.params["gains.kz_scale"] for r in runs])
     mass = np.array([r.params["payload.mass"] for r in runs])

@@ -183,6 +183,7 @@ COMPILE_MESSAGE = ("compiling numba kernels ... (once per machine and slungload 
                    "per process on 2 cores; cached after that)")
 LOOP_KERNELS = {"hifi": "hifi_chunk", "pointmass": "pointmass_chunk"}  # sim/fast_loops.py, per plant
 _ANNOUNCED: list = []  # once per process: the message has been written
+_ENABLED: list = []  # this process announces compiles (the CLI, a progress line): its workers do too
 
 
 def kernel_cached(dispatcher) -> bool | None:
@@ -215,11 +216,51 @@ def loop_kernels_cached(models=("hifi",)) -> bool | None:
     return all(states)
 
 
-def say_compiling(stream=None) -> bool:
-    """Write :data:`COMPILE_MESSAGE` on ``stream`` (default stderr), once per process; True if written now."""
+@functools.lru_cache(maxsize=1)
+def batch_key() -> str:
+    """This process's key for "said once across its worker processes" (pid and start time)."""
+    return f"{os.getpid()}-{time.time_ns()}"
+
+
+def _marker(batch: str) -> Path:
+    import tempfile
+
+    return Path(tempfile.gettempdir()) / f"slungload-compiling-{batch}"
+
+
+def _claim(batch: str) -> bool:
+    """True for the first process of ``batch`` to ask (an O_EXCL marker file); True when that cannot be told."""
+    try:
+        os.close(os.open(_marker(batch), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        return True
+    except FileExistsError:
+        return False
+    except OSError:
+        return True
+
+
+def worker_batch() -> str | None:
+    """The key a pool's workers announce their compiles under (:func:`announce_compiles`), or
+    None when this process does not announce (a library call without progress: workers stay quiet)."""
+    return batch_key() if _ENABLED else None
+
+
+def release(batch: str | None = None) -> None:
+    """Remove the marker of ``batch`` (default this process's), once its workers are done."""
+    try:
+        _marker(batch or batch_key()).unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def say_compiling(stream=None, batch: str | None = None) -> bool:
+    """Write :data:`COMPILE_MESSAGE` on ``stream`` (default stderr), once per process and, with a
+    ``batch`` key, once across the processes sharing it (a parent and its pool); True if written now."""
     if _ANNOUNCED:
         return False
     _ANNOUNCED.append(True)
+    if batch is not None and not _claim(batch):
+        return False
     try:
         print(COMPILE_MESSAGE, file=stream if stream is not None else sys.stderr, flush=True)
     except (OSError, ValueError):
@@ -229,24 +270,29 @@ def say_compiling(stream=None) -> bool:
 
 def announce_if_cold(models=("hifi",), stream=None) -> bool:
     """Before worker processes fly ``models``: :func:`say_compiling` when their loop is not cached
-    (the workers compile it; each worker compiles alone until one has saved it). True if said."""
+    at all. Workers started by ``campaign/backends.py`` also listen (:func:`announce_compiles`
+    with this process's :func:`batch_key`), for what this look cannot see: a new signature of a
+    cached kernel (another controller's arrays). One line in all. True if said here."""
+    _ENABLED.append(True)
     try:
         cached = loop_kernels_cached(models)
     except Exception:  # a look at the cache never stops a command
         cached = None
-    return cached is False and say_compiling(stream)
+    return cached is False and say_compiling(stream, batch=batch_key())
 
 
-def announce_compiles(stream=None) -> None:
+def announce_compiles(stream=None, batch: str | None = None) -> None:
     """Say :data:`COMPILE_MESSAGE` the moment this process first compiles one of this package's
     kernels: a listener on numba's ``numba:compile`` event, which ``Dispatcher.compile`` raises
-    only after the on-disk cache had no entry (a cache hit raises none). Once per process."""
+    only after the on-disk cache had no entry for the signature (a cache hit raises none). Once
+    per process, and once per ``batch`` (default: this process's own key)."""
     from numba.core import event
 
+    _ENABLED.append(True)
     cls = _listener_class()
-    if any(isinstance(x, cls) for x in event._registered.get("numba:compile", ())):
+    if any(isinstance(x, cls) for x in getattr(event, "_registered", {}).get("numba:compile", ())):
         return
-    event.register("numba:compile", cls(stream))
+    event.register("numba:compile", cls(stream, batch or batch_key()))
 
 
 def _is_ours(dispatcher) -> bool:
@@ -258,13 +304,13 @@ def _make_listener_class():
     from numba.core import event
 
     class CompileListener(event.Listener):
-        def __init__(self, stream=None):
-            self.stream = stream
+        def __init__(self, stream=None, batch=None):
+            self.stream, self.batch = stream, batch
 
         def on_start(self, ev):
             data = ev.data if isinstance(ev.data, dict) else {}
             if not _ANNOUNCED and _is_ours(data.get("dispatcher")):
-                say_compiling(self.stream)
+                say_compiling(self.stream, self.batch)
 
         def on_end(self, ev):
             pass

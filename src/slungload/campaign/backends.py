@@ -76,9 +76,26 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
+def _worker_init(parent_pid: int, batch: str | None) -> None:
+    """Worker initializer: :func:`_die_with_parent`, and (``batch``: the parent announces) the one
+    compile line of the batch (``kernel_cache.announce_compiles``: said by the first process of
+    the batch that compiles)."""
+    _die_with_parent(parent_pid)
+    if batch is None:
+        return
+    try:
+        from slungload.kernel_cache import announce_compiles
+
+        announce_compiles(batch=batch)
+    except Exception:  # a courtesy message never stops a worker
+        pass
+
+
 def _pool(ctx, workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_die_with_parent,
-                               initargs=(os.getpid(),))
+    from slungload.kernel_cache import worker_batch
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(), worker_batch()))
 
 
 def _probe(payload) -> int:
@@ -173,6 +190,16 @@ def map_local(task: Callable, items, *, workers: int, on_done: Callable, on_died
     """
     ctx = multiprocessing.get_context(mp_context or default_mp_context())
     pending = deque(enumerate(items))
+    try:
+        _map_passes(pending, ctx, task, workers=workers, on_done=on_done, on_died=on_died,
+                    max_retries=max_retries, on_idle=on_idle, idle_s=idle_s)
+    finally:
+        from slungload.kernel_cache import release
+
+        release()  # the batch's "compiling" marker (kernel_cache.say_compiling)
+
+
+def _map_passes(pending, ctx, task, *, workers, on_done, on_died, max_retries, on_idle, idle_s) -> None:
     while pending:
         lost, delivered = _pool_pass(pending, ctx, workers, task, on_done, on_idle, idle_s)
         if lost and not delivered and not _workers_can_start(ctx, task):

@@ -181,7 +181,8 @@ def plot_versus_parameters(table: pd.DataFrame, spec: CampaignSpec, folder: Path
             ax.set_xlabel(_param_label(p))
             ax.grid(alpha=0.3)
         axes[0].set_ylabel(_label(ind))
-        axes[0].legend(fontsize=8)
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside right upper", fontsize=8)  # beside the axes: hides no run
         fig.suptitle(f"{spec.name}: {ind} against the varied values", fontsize=10)
         path = folder / f"vs-{_slug(ind)}.png"
         with atomic_path(path) as tmp:

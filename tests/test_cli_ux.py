@@ -210,3 +210,24 @@ def _tc1_path() -> Path:
     import slungload.scenario
 
     return Path(slungload.scenario.__file__).parent / "data" / "tc1.toml"
+
+
+# --------------------------------------------------------------------------- campaign figures (item 10)
+def test_campaign_axes_take_the_scenario_fields_units():
+    """The units come from the field comments of scenario/spec.py and gains.py (one source)."""
+    from slungload.campaign.summary import _param_label, field_unit
+
+    assert field_unit("payload.mass") == "kg" and field_unit("cable.stiffness") == "N/m"
+    assert field_unit("gains.kz_scale") == "-" and field_unit("initial.load_offset[1]") == "m"
+    assert field_unit("vehicle.inertia_diag") == "kg m^2"  # not the '[J11, J22, J33]' before it
+    assert field_unit("model") is None and _param_label("payload.mass") == "payload.mass [kg]"
+
+
+def test_kernel_cache_key_ignores_modules_that_only_mention_njit():
+    from slungload.kernel_cache import defines_kernels
+
+    assert defines_kernels(b"from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x\n")
+    assert defines_kernels(b"_h = njit(cache=True, inline='always')(h)\n")
+    assert not defines_kernels(b'"""The hash covers the files that define kernels (``njit``)."""\n')
+    src = Path(__import__("slungload.kernel_cache").kernel_cache.__file__).read_bytes()
+    assert not defines_kernels(src)  # editing the cache's own module recompiles nothing

@@ -27,8 +27,9 @@ imported. Policy:
   not been touched for :data:`PRUNE_AGE_S` are removed (each process touches its own
   directory, so one in use by a running process is recent).
 
-The hash covers the files whose text contains ``njit`` (the kernel modules), so editing a
-report or campaign module does not force a recompile. A cold compile of every kernel takes
+The hash covers the files that define kernels (:func:`defines_kernels`: a numba decorator
+line, or a kernel made by calling the decorator), so editing a report or campaign module, or
+this one, does not force a recompile. A cold compile of every kernel takes
 about a minute on the project's 2-core machine; docs/performance.md has the figures.
 """
 from __future__ import annotations
@@ -36,6 +37,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import shutil
 import sys
 import time
@@ -61,12 +63,21 @@ def _python_files(root: Path) -> list[Path]:
     return sorted(out)
 
 
+_KERNEL_RE = re.compile(rb"^\s*@njit\b|=\s*njit\(", re.M)
+
+
+def defines_kernels(source: bytes) -> bool:
+    """Whether a module's source defines a numba kernel (an ``@njit`` line, or the decorator called
+    on a function and assigned); a module that only mentions the word, as this one, does not."""
+    return _KERNEL_RE.search(source) is not None
+
+
 def kernel_source_hash(package_dir: Path = _PACKAGE) -> str:
     """sha256 (first 16 hex digits) of the relative paths and contents of the kernel modules."""
     h = hashlib.sha256()
     for path in _python_files(package_dir):
         data = path.read_bytes()
-        if b"njit" in data:
+        if defines_kernels(data):
             h.update(path.relative_to(package_dir).as_posix().encode())
             h.update(b"\0")
             h.update(data)

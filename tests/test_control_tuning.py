@@ -111,7 +111,9 @@ def test_tune_reports_the_paper_ctc_beside(small_tune):
     d = small_tune.to_dict()
     assert d["paper_ctc"]["controller"] == "ctc"
     assert d["paper_ctc"]["summary_continuous"]["swing_damping"] < 0.05  # the paper gains' swing
-    json.dumps(d, default=tcli._json_default)
+    from slungload.cli import dumps
+
+    json.loads(dumps(d), parse_constant=lambda token: pytest.fail(f"non-strict JSON: {token}"))
 
 
 def test_shipped_sdc_gains_come_from_their_stated_poles():

@@ -111,7 +111,9 @@ def test_tune_reports_the_paper_ctc_beside(small_tune):
     d = small_tune.to_dict()
     assert d["paper_ctc"]["controller"] == "ctc"
     assert d["paper_ctc"]["summary_continuous"]["swing_damping"] < 0.05  # the paper gains' swing
-    json.dumps(d, default=tcli._json_default)
+    from slungload.cli import dumps
+
+    json.loads(dumps(d), parse_constant=lambda token: pytest.fail(f"non-strict JSON: {token}"))
 
 
 def test_shipped_sdc_gains_come_from_their_stated_poles():
@@ -182,18 +184,27 @@ def test_px4_equivalent_gains():
     assert eq["z"] == pytest.approx((4.0 * 1.0 + 2.0, 4.0, 2.0))
 
 
-def test_cli_tune_json(capsys):
+def test_cli_tune_json(capsys, tmp_path):
+    """The cheapest tune through the CLI: strict JSON on stdout, and --write's fragment loads back."""
     import argparse
 
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="command")
     tcli.add_tune_parser(sub)
+    frag = tmp_path / "tuned.toml"
     args = ap.parse_args(["tune", "tc1", "--controller", "sdc", "--maxiter", "1", "--popsize", "2",
-                          "--no-polish", "--json"])
+                          "--no-polish", "--json", "--write", str(frag)])
     assert args.func(args) == 0
-    out = json.loads(capsys.readouterr().out)
+
+    def refuse(token):
+        raise ValueError(token)
+
+    out = json.loads(capsys.readouterr().out, parse_constant=refuse)  # strict: no NaN/Infinity tokens
     assert out["scenario"] == "tc1" and out["controller"] == "sdc"
     assert {"k_p", "k_swing"} <= set(out["tuned"]["gains"])
+    back = load_scenario("tc1", **tn.fragment_settings(frag.read_text())).sdc
+    for f in tn.TUNED_FIELDS["sdc"]:
+        np.testing.assert_array_equal(np.asarray(getattr(back, f)), np.asarray(out["tuned"]["gains"][f]))
 
 
 def test_released_swing_settle_on_the_sampled_loop(ctx):

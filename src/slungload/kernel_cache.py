@@ -27,8 +27,9 @@ imported. Policy:
   not been touched for :data:`PRUNE_AGE_S` are removed (each process touches its own
   directory, so one in use by a running process is recent).
 
-The hash covers the files whose text contains ``njit`` (the kernel modules), so editing a
-report or campaign module does not force a recompile. A cold compile of every kernel takes
+The hash covers the files that define kernels (:func:`defines_kernels`: a numba decorator
+line, or a kernel made by calling the decorator), so editing a report or campaign module, or
+this one, does not force a recompile. A cold compile of every kernel takes
 about a minute on the project's 2-core machine; docs/performance.md has the figures.
 """
 from __future__ import annotations
@@ -36,6 +37,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import shutil
 import sys
 import time
@@ -61,12 +63,21 @@ def _python_files(root: Path) -> list[Path]:
     return sorted(out)
 
 
+_KERNEL_RE = re.compile(rb"^\s*@njit\b|=\s*njit\(", re.M)
+
+
+def defines_kernels(source: bytes) -> bool:
+    """Whether a module's source defines a numba kernel (an ``@njit`` line, or the decorator called
+    on a function and assigned); a module that only mentions the word, as this one, does not."""
+    return _KERNEL_RE.search(source) is not None
+
+
 def kernel_source_hash(package_dir: Path = _PACKAGE) -> str:
     """sha256 (first 16 hex digits) of the relative paths and contents of the kernel modules."""
     h = hashlib.sha256()
     for path in _python_files(package_dir):
         data = path.read_bytes()
-        if b"njit" in data:
+        if defines_kernels(data):
             h.update(path.relative_to(package_dir).as_posix().encode())
             h.update(b"\0")
             h.update(data)
@@ -175,3 +186,150 @@ def install() -> None:
 def locator_class():
     """The installed locator class (None before :func:`install`)."""
     return _INSTALLED[0] if _INSTALLED else None
+
+
+# --------------------------------------------------------------------------- is the cache cold?
+# The one line a command writes on stderr before numba compiles this package's kernels (issue 17).
+COMPILE_MESSAGE = ("compiling numba kernels ... (once per machine and slungload version, about a minute "
+                   "per process on 2 cores; cached after that)")
+LOOP_KERNELS = {"hifi": "hifi_chunk", "pointmass": "pointmass_chunk"}  # sim/fast_loops.py, per plant
+_ANNOUNCED: list = []  # once per process: the message has been written
+_ENABLED: list = []  # this process announces compiles (the CLI, a progress line): its workers do too
+
+
+def kernel_cached(dispatcher) -> bool | None:
+    """Whether numba's on-disk cache holds ``dispatcher`` compiled for this machine from its source
+    as it is now: numba's own index, read as ``Dispatcher.compile`` reads it before compiling
+    (its source stamp, numba version, the bytecode hash and this CPU's codegen key must match).
+
+    True: at least one signature is cached, so a call loads it instead of compiling; False: a
+    call compiles; None: not a cached kernel, or numba's cache layout is not the one known here.
+    """
+    try:
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()  # {} when absent, stale (source stamp) or of another numba
+        codegen = dispatcher.targetctx.codegen()
+        want = cache._index_key(None, codegen)[1:]  # (codegen.magic_tuple(), bytecode hashes)
+    except (AttributeError, TypeError, OSError, EOFError, ValueError, ImportError):
+        return None
+    return any(isinstance(k, tuple) and tuple(k[1:]) == tuple(want) for k in index)
+
+
+def loop_kernels_cached(models=("hifi",)) -> bool | None:
+    """Whether the compiled loop of every plant in ``models`` ('hifi', 'pointmass') is cached
+    (:func:`kernel_cached` of ``sim/fast_loops``' chunk kernels, which inline or call every
+    kernel a flight runs). None when that cannot be told."""
+    from slungload.sim import fast_loops
+
+    states = [kernel_cached(getattr(fast_loops, LOOP_KERNELS[m])) for m in dict.fromkeys(models)]
+    if any(s is None for s in states):
+        return None
+    return all(states)
+
+
+@functools.lru_cache(maxsize=1)
+def batch_key() -> str:
+    """This process's key for "said once across its worker processes" (pid and start time)."""
+    return f"{os.getpid()}-{time.time_ns()}"
+
+
+def _marker(batch: str) -> Path:
+    import tempfile
+
+    return Path(tempfile.gettempdir()) / f"slungload-compiling-{batch}"
+
+
+def _claim(batch: str) -> bool:
+    """True for the first process of ``batch`` to ask (an O_EXCL marker file); True when that cannot be told."""
+    try:
+        os.close(os.open(_marker(batch), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        return True
+    except FileExistsError:
+        return False
+    except OSError:
+        return True
+
+
+def worker_batch() -> str | None:
+    """The key a pool's workers announce their compiles under (:func:`announce_compiles`), or
+    None when this process does not announce (a library call without progress: workers stay quiet)."""
+    return batch_key() if _ENABLED else None
+
+
+def release(batch: str | None = None) -> None:
+    """Remove the marker of ``batch`` (default this process's), once its workers are done."""
+    try:
+        _marker(batch or batch_key()).unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def say_compiling(stream=None, batch: str | None = None) -> bool:
+    """Write :data:`COMPILE_MESSAGE` on ``stream`` (default stderr), once per process and, with a
+    ``batch`` key, once across the processes sharing it (a parent and its pool); True if written now."""
+    if _ANNOUNCED:
+        return False
+    _ANNOUNCED.append(True)
+    if batch is not None and not _claim(batch):
+        return False
+    try:
+        print(COMPILE_MESSAGE, file=stream if stream is not None else sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass  # a closed stderr never stops a command
+    return True
+
+
+def announce_if_cold(models=("hifi",), stream=None) -> bool:
+    """Before worker processes fly ``models``: :func:`say_compiling` when their loop is not cached
+    at all. Workers started by ``campaign/backends.py`` also listen (:func:`announce_compiles`
+    with this process's :func:`batch_key`), for what this look cannot see: a new signature of a
+    cached kernel (another controller's arrays). One line in all. True if said here."""
+    _ENABLED.append(True)
+    try:
+        cached = loop_kernels_cached(models)
+    except Exception:  # a look at the cache never stops a command
+        cached = None
+    return cached is False and say_compiling(stream, batch=batch_key())
+
+
+def announce_compiles(stream=None, batch: str | None = None) -> None:
+    """Say :data:`COMPILE_MESSAGE` the moment this process first compiles one of this package's
+    kernels: a listener on numba's ``numba:compile`` event, which ``Dispatcher.compile`` raises
+    only after the on-disk cache had no entry for the signature (a cache hit raises none). Once
+    per process, and once per ``batch`` (default: this process's own key)."""
+    from numba.core import event
+
+    _ENABLED.append(True)
+    cls = _listener_class()
+    if any(isinstance(x, cls) for x in getattr(event, "_registered", {}).get("numba:compile", ())):
+        return
+    event.register("numba:compile", cls(stream, batch or batch_key()))
+
+
+def _is_ours(dispatcher) -> bool:
+    mod = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    return mod == "slungload" or mod.startswith("slungload.")
+
+
+def _make_listener_class():
+    from numba.core import event
+
+    class CompileListener(event.Listener):
+        def __init__(self, stream=None, batch=None):
+            self.stream, self.batch = stream, batch
+
+        def on_start(self, ev):
+            data = ev.data if isinstance(ev.data, dict) else {}
+            if not _ANNOUNCED and _is_ours(data.get("dispatcher")):
+                say_compiling(self.stream, self.batch)
+
+        def on_end(self, ev):
+            pass
+
+    return CompileListener
+
+
+@functools.lru_cache(maxsize=1)
+def _listener_class():
+    """The listener class, built on first use (numba is not imported with this module)."""
+    return _make_listener_class()

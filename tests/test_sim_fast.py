@@ -77,6 +77,13 @@ HIFI_CASES = [
     ("tc1", "ctc", 3.0, {"px4.thrust_map": "stand_inflow", "reference.kind": "quintic", "reference.t_start": 0.5,
                          "reference.duration": 2.0}),
     ("tc1", "vc", 3.0, {"px4.thrust_map": "stand_rpm"}),
+    # the winds beyond the constant one, on the kernel both loops call (model.wind.wind_sample_into):
+    # a 1-cosine gust passing within the run (and a ramp), Dryden turbulence (the same draws), with a mean
+    ("tc1", "vc", 3.0, {"wind.kind": "gust", "wind.gust_amplitude_ned": [6.0, 2.0, -1.0], "wind.gust_length": 4.0,
+                        "wind.gust_start": 0.5}),
+    ("tc1", "ctc", 2.0, {"wind.kind": "gust", "wind.gust_amplitude_ned": [0.0, 5.0, 0.0], "wind.gust_length": 3.0,
+                         "wind.gust_start": 0.3, "wind.gust_shape": "ramp"}),
+    ("tc1", "vc", 2.0, {"wind.kind": "dryden+constant", "wind.mean_ned": [2.0, 3.0, 0.0], "wind.turbulence": "severe"}),
 ]
 
 
@@ -89,6 +96,7 @@ SDC_HIFI_CASES = [
     ("tc2", "sdc", 4.0, {"reference.kind": "px4", "reference.waypoint_hold": 0.3,
                          "reference.waypoint_radius": 6.0}),
     ("tc2", "sdc", 3.0, {"reference.kind": "step", "wind.kind": "constant", "wind.mean_ned": [1.5, 0.5, 0.0]}),
+    ("tc1", "sdc", 3.0, {"wind.kind": "dryden", "wind.turbulence": "moderate", "sim.seed": 5}),
     # the load over the link: the SDC predicts it over the delay (on board it is fresh, not predicted)
     ("tc1", "sdc", 3.0, {"reference.kind": "quintic", "reference.t_start": 0.5, "reference.duration": 2.0,
                          "sensors.payload_source": "link", "sensors.payload_pos_noise_m": 0.05}),
@@ -163,23 +171,24 @@ def test_fast_run_is_deterministic_and_seed_dependent():
 def test_engine_dispatch_and_fallback():
     base = load_scenario("tc1", controller="vc", **{"sim.t_final": 0.2})
     _assert_close(run(base), run(base.replace(**{"sim.engine": "reference"})))
-    dryden = base.replace(**{"wind.kind": "dryden"})
-    assert "wind.kind" in unsupported_reason(dryden)
-    auto = run(dryden)  # 'auto' falls back to the reference loop: identical by construction
-    ref = run_hifi(dryden)
+    stop = base.replace(**{"sim.stop_at_maneuver_end": True})
+    assert "stop_at_maneuver_end" in unsupported_reason(stop)
+    auto = run(stop)  # 'auto' falls back to the reference loop: identical by construction
+    ref = run_hifi(stop)
     assert np.array_equal(auto.r_vehicles, ref.r_vehicles)
-    with pytest.raises(ScenarioError, match="wind.kind"):
-        run(dryden.replace(**{"sim.engine": "fast"}))
+    with pytest.raises(ScenarioError, match="stop_at_maneuver_end"):
+        run(stop.replace(**{"sim.engine": "fast"}))
     assert unsupported_reason(base, controller=object()) is not None
     assert unsupported_reason(load_scenario("tc1", **{"sim.alpha_solver": "lm"})) is not None
-    assert "wind.kind" in unsupported_reason(load_scenario("tc1", controller="sdc", **{"wind.kind": "dryden"}))
+    for kind in ("dryden", "gust", "dryden+constant"):  # every wind flies the compiled loop
+        assert unsupported_reason(load_scenario("tc1", controller="sdc", **{"wind.kind": kind})) is None
     assert unsupported_reason(load_scenario("tc1", model="pointmass", controller="vc")) is not None
     with pytest.raises(ScenarioError, match="sim.engine"):
         load_scenario("tc1", **{"sim.engine": "turbo"})
 
 
 def test_auto_and_fast_fly_the_sdc_in_the_compiled_loop(monkeypatch):
-    """Without turbulence 'auto' (and 'fast') fly the SDC in the compiled loop: with both
+    """'auto' (and 'fast') fly the SDC in the compiled loop, in turbulence too: with both
     reference loops made to fail, the runs still complete."""
     from slungload.sim import hifi_loop, pointmass_loop
 
@@ -190,11 +199,11 @@ def test_auto_and_fast_fly_the_sdc_in_the_compiled_loop(monkeypatch):
     monkeypatch.setattr(pointmass_loop, "run_pointmass", no_reference)
     hifi_sdc = load_scenario("tc1", controller="sdc", **{"sim.t_final": 0.3})
     pm_sdc = load_scenario("tc1", model="pointmass", controller="sdc", **{"sim.t_final": 2.0})
-    for sc in (hifi_sdc, pm_sdc, hifi_sdc.replace(**{"sim.engine": "fast"})):
+    for sc in (hifi_sdc, pm_sdc, hifi_sdc.replace(**{"sim.engine": "fast"}), hifi_sdc.replace(**{"wind.kind": "dryden"})):
         assert unsupported_reason(sc) is None
         assert run(sc).end_reason is EndReason.TIME_UP
-    with pytest.raises(AssertionError, match="reference loop"):  # the patch is live: Dryden falls back
-        run(hifi_sdc.replace(**{"wind.kind": "dryden"}))
+    with pytest.raises(AssertionError, match="reference loop"):  # the patch is live: a fallback fails
+        run(hifi_sdc.replace(**{"sim.stop_at_maneuver_end": True}))
 
 
 def test_run_batch_equals_sequential_runs():

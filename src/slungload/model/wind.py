@@ -69,9 +69,15 @@ def dryden_scales(h_m: float, intensity: str) -> tuple[float, float, float, floa
     """
     if intensity not in W20_KT:
         raise ValueError(f"turbulence = {intensity!r}: must be one of {sorted(W20_KT)}")
+    return dryden_scales_kernel(float(h_m), W20_KT[intensity])
+
+
+@njit(cache=True)
+def dryden_scales_kernel(h_m, w20_kt):
+    """:func:`dryden_scales` with the intensity as W20 [kt]."""
     h = min(max(h_m / FT, H_MIN_FT), H_MAX_FT)  # [ft]
     base = 0.177 + 0.000823 * h
-    sigma_w = 0.1 * W20_KT[intensity] * KT
+    sigma_w = 0.1 * w20_kt * KT
     sigma_uv = sigma_w / base**0.4
     L_w = h * FT
     L_uv = h / base**1.2 * FT
@@ -169,14 +175,29 @@ def dryden_sequence(n, h, L_u, L_v, L_w, eta, state):
 def stationary_state(L_w: float, L_v: float, rng: np.random.Generator) -> np.ndarray:
     """A draw of the normalised Dryden state from its stationary distribution."""
     state = np.empty(5)
-    eta = rng.standard_normal(5)
-    state[0] = eta[0]
-    for ch, L in enumerate((L_v, L_w)):
-        # stationary covariance of the cascade, intensity pi: pi [[L/2, L^2/4], [L^2/4, L^3/4]]
-        P = math.pi * np.array([[L / 2.0, L * L / 4.0], [L * L / 4.0, L**3 / 4.0]])
-        Lc = np.linalg.cholesky(P)
-        state[1 + 2 * ch:3 + 2 * ch] = Lc @ eta[1 + 2 * ch:3 + 2 * ch]
+    stationary_state_into(L_w, L_v, rng.standard_normal(5), state)
     return state
+
+
+@njit(cache=True)
+def stationary_state_into(L_w, L_v, eta, state):
+    """The normalised Dryden state (5,) from 5 standard normals eta, stationary distribution.
+
+    The cascade's stationary covariance (intensity pi) is pi [[L/2, L^2/4], [L^2/4, L^3/4]];
+    its Cholesky factor in closed form: l11 = sqrt(P11), l21 = P21 / l11, l22 = sqrt(P22 - l21^2).
+    """
+    state[0] = eta[0]
+    for ch in range(2):
+        L = L_v if ch == 0 else L_w
+        o = 1 + 2 * ch
+        p11 = math.pi * (L / 2.0)
+        p21 = math.pi * (L * L / 4.0)
+        p22 = math.pi * (L * L * L / 4.0)
+        l11 = math.sqrt(p11)
+        l21 = p21 / l11
+        l22 = math.sqrt(p22 - l21 * l21)
+        state[o] = l11 * eta[o]
+        state[o + 1] = l21 * eta[o] + l22 * eta[o + 1]
 
 
 def transverse_step_matrices_reference(h: float, L: float):
@@ -192,23 +213,110 @@ def transverse_step_matrices_reference(h: float, L: float):
     return Phi, Qd
 
 
+GUST_SHAPES = {"bump": 0, "ramp": 1}
+
+
+@njit(cache=True)
+def gust_factor(x, length, shape):
+    """The 1-cosine profile's fraction of V_m at penetration distance x [m]; shape 0 bump, 1 ramp."""
+    if shape == 0:
+        if x >= 0.0 and x <= 2.0 * length:
+            return 0.5 * (1.0 - math.cos(math.pi * x / length))
+        return 0.0
+    if x < 0.0:
+        return 0.0
+    if x <= length:
+        return 0.5 * (1.0 - math.cos(math.pi * x / length))
+    return 1.0
+
+
 def gust_profile(x, amplitude, length: float, shape: str = "bump"):
     """1-cosine gust velocity at penetration distance x [m] (scalar or array), amplitude V_m."""
+    if shape not in GUST_SHAPES:
+        raise ValueError(f"gust_shape = {shape!r}: must be 'bump' or 'ramp'")
     x = np.asarray(x, dtype=float)
     amp = np.asarray(amplitude, dtype=float)
-    if shape == "bump":
-        inside = (x >= 0) & (x <= 2.0 * length)
-        s = np.where(inside, 0.5 * (1.0 - np.cos(np.pi * x / length)), 0.0)
-    elif shape == "ramp":
-        s = np.where(x < 0, 0.0, np.where(x <= length, 0.5 * (1.0 - np.cos(np.pi * x / length)), 1.0))
-    else:
-        raise ValueError(f"gust_shape = {shape!r}: must be 'bump' or 'ramp'")
+    code = GUST_SHAPES[shape]
+    s = np.array([gust_factor(float(xi), float(length), code) for xi in x.reshape(-1)]).reshape(x.shape)
     return s[..., None] * amp if amp.ndim else s * amp
 
 
 # --------------------------------------------------------------------------- the field
+# WindField.consts: flags, mean wind (3), turbulence axes (3x3, row-major, columns u v w in NED),
+# airspeed floor, W20 [kt], gust start [s], length d_m [m], amplitude V_m (3), shape (GUST_SHAPES)
+WC_MEAN_ON, WC_TURB_ON, WC_GUST_ON, WC_MEAN, WC_AXES, WC_FLOOR, WC_W20 = 0, 1, 2, 3, 6, 15, 16
+WC_GUST_START, WC_GUST_LENGTH, WC_GUST_AMP, WC_GUST_SHAPE, WC_SIZE = 17, 18, 19, 22, 23
+# WindField.state: primed (the first turbulence sample drawn), the normalised Dryden state (5),
+# the gust's penetration distance [m], the last turbulence (u, v, w) [m/s]
+WS_PRIMED, WS_DRYDEN, WS_GUST_X, WS_TURB, WS_SIZE = 0, 1, 6, 7, 10
+N_WIND_DRAWS = 5  # standard normals per sample with turbulence (the first: the stationary state)
+
+
+@njit(cache=True)
+def wind_sample_into(t, pos, vel, dt, c, s, eta, out):
+    """WindField.sample: the wind at each body at time t, NED [m/s], into out (nb, 3).
+
+    pos, vel : (nb, 3) the bodies' positions and velocities; dt : time since the previous
+    sample; c : WC_*; s : WS_* (updated in place); eta : (N_WIND_DRAWS,) standard normals,
+    read only with turbulence on.
+    """
+    nb = pos.shape[0]
+    for b in range(nb):
+        for j in range(3):
+            out[b, j] = c[WC_MEAN + j]
+    turb_on = c[WC_TURB_ON] > 0.5
+    gust_on = c[WC_GUST_ON] > 0.5
+    if not (turb_on or gust_on):
+        return
+    # airspeed of the mean body velocity, floored (module docstring)
+    sq = 0.0
+    for j in range(3):
+        vm = 0.0
+        for b in range(nb):
+            vm += vel[b, j]
+        d = vm / nb - c[WC_MEAN + j]
+        sq += d * d
+    V = max(math.sqrt(sq), c[WC_FLOOR])
+    if turb_on:
+        z = 0.0
+        for b in range(nb):
+            z += pos[b, 2]
+        s_uv, s_w, L_uv, L_w = dryden_scales_kernel(-(z / nb), c[WC_W20])
+        st = s[WS_DRYDEN:WS_DRYDEN + 5]
+        if s[WS_PRIMED] < 0.5:  # the first sample: the stationary distribution
+            stationary_state_into(L_w, L_uv, eta, st)
+            s[WS_PRIMED] = 1.0
+            n_u = st[0]
+            g1, g2 = transverse_output_gain(L_uv)
+            n_v = g1 * st[1] + g2 * st[2]
+            g1, g2 = transverse_output_gain(L_w)
+            n_w = g1 * st[3] + g2 * st[4]
+        else:
+            n_u, n_v, n_w = dryden_advance(st, V * dt, L_uv, L_uv, L_w, eta)
+        s[WS_TURB] = s_uv * n_u
+        s[WS_TURB + 1] = s_uv * n_v
+        s[WS_TURB + 2] = s_w * n_w
+        for j in range(3):
+            a = c[WC_AXES + 3 * j]
+            g = a * s[WS_TURB] + c[WC_AXES + 3 * j + 1] * s[WS_TURB + 1] + c[WC_AXES + 3 * j + 2] * s[WS_TURB + 2]
+            for b in range(nb):
+                out[b, j] += g
+    t0 = c[WC_GUST_START]
+    if gust_on and t >= t0:
+        s[WS_GUST_X] += V * max(0.0, min(dt, t - t0))
+        f = gust_factor(s[WS_GUST_X], c[WC_GUST_LENGTH], int(c[WC_GUST_SHAPE]))
+        for b in range(nb):
+            for j in range(3):
+                out[b, j] += f * c[WC_GUST_AMP + j]
+
+
 class WindField:
     """Wind at the bodies of a formation, NED [m/s], per WindParams.
+
+    The field is its arrays (``consts`` WC_*, ``state`` WS_*) and :func:`wind_sample_into`
+    (compiled), which both loops call: this object draws the turbulence's normals one sample at
+    a time (:meth:`sample`), the compiled loop a chunk at a time (:meth:`noise`), the same
+    stream in the same order.
 
     Parameters
     ----------
@@ -231,17 +339,44 @@ class WindField:
         self.axes = np.array([[math.cos(psi), -math.sin(psi), 0.0],
                               [math.sin(psi), math.cos(psi), 0.0],
                               [0.0, 0.0, 1.0]])
+        c = np.zeros(WC_SIZE)
+        c[WC_MEAN_ON], c[WC_TURB_ON], c[WC_GUST_ON] = self.has_mean, self.has_turbulence, self.has_gust
+        c[WC_MEAN:WC_MEAN + 3] = self.mean
+        c[WC_AXES:WC_AXES + 9] = self.axes.reshape(-1)
+        c[WC_FLOOR] = params.airspeed_floor
+        if self.has_turbulence:
+            if params.turbulence not in W20_KT:
+                raise ValueError(f"turbulence = {params.turbulence!r}: must be one of {sorted(W20_KT)}")
+            c[WC_W20] = W20_KT[params.turbulence]
+        if self.has_gust:
+            if params.gust_shape not in GUST_SHAPES:
+                raise ValueError(f"gust_shape = {params.gust_shape!r}: must be 'bump' or 'ramp'")
+            c[WC_GUST_START], c[WC_GUST_LENGTH] = params.gust_start, params.gust_length
+            c[WC_GUST_AMP:WC_GUST_AMP + 3] = np.asarray(params.gust_amplitude_ned, float)
+            c[WC_GUST_SHAPE] = GUST_SHAPES[params.gust_shape]
+        self.consts = c
+        self.state = np.zeros(WS_SIZE)
         self.rng: np.random.Generator | None = None
-        self._state: np.ndarray | None = None
-        self._gust_x = 0.0
-        self.last_turbulence = np.zeros(3)  # (u, v, w) of the last sample [m/s]
+        self._no_draws = np.zeros(N_WIND_DRAWS)
+
+    @property
+    def last_turbulence(self) -> np.ndarray:
+        """(u, v, w) of the last sample [m/s]."""
+        return self.state[WS_TURB:WS_TURB + 3].copy()
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start a new realisation from ``rng`` (the only source of randomness)."""
         self.rng = rng
-        self._state = None
-        self._gust_x = 0.0
-        self.last_turbulence = np.zeros(3)
+        self.state[:] = 0.0
+
+    def noise(self, n: int) -> np.ndarray:
+        """The standard normals of the next n samples, (n, N_WIND_DRAWS); zeros (nothing drawn)
+        without turbulence."""
+        if not self.has_turbulence:
+            return np.zeros((n, N_WIND_DRAWS))
+        if self.rng is None:
+            raise RuntimeError("WindField.noise before reset(rng)")
+        return self.rng.standard_normal((n, N_WIND_DRAWS))
 
     def sample(self, t: float, positions, velocities, dt: float) -> np.ndarray:
         """Wind at each body at time t, NED [m/s], shape (nb, 3).
@@ -249,36 +384,11 @@ class WindField:
         positions, velocities : ndarray, shape (nb, 3)  NED [m], [m/s] of the bodies
         dt : float  [s]  time since the previous sample (the filters advance by V dt)
         """
-        pos = np.atleast_2d(np.asarray(positions, float))
-        nb = pos.shape[0]
-        wind = np.tile(self.mean, (nb, 1))
-        if not (self.has_turbulence or self.has_gust):
-            return wind
-        if self.rng is None:
+        pos = np.ascontiguousarray(np.atleast_2d(np.asarray(positions, float)))
+        vel = np.ascontiguousarray(np.broadcast_to(np.atleast_2d(np.asarray(velocities, float)), pos.shape))
+        if (self.has_turbulence or self.has_gust) and self.rng is None:
             raise RuntimeError("WindField.sample before reset(rng)")
-        vel = np.atleast_2d(np.asarray(velocities, float))
-        V = max(float(np.linalg.norm(vel.mean(axis=0) - self.mean)), self.params.airspeed_floor)
-        if self.has_turbulence:
-            h_agl = -float(pos[:, 2].mean())
-            s_uv, s_w, L_uv, L_w = dryden_scales(h_agl, self.params.turbulence)
-            if self._state is None:
-                self._state = stationary_state(L_w, L_uv, self.rng)
-                n_u, n_v, n_w = self._state[0], *self._unit_outputs(L_uv, L_w)
-            else:
-                n_u, n_v, n_w = dryden_advance(self._state, V * dt, L_uv, L_uv, L_w, self.rng.standard_normal(5))
-            turb = np.array([s_uv * n_u, s_uv * n_v, s_w * n_w])
-            self.last_turbulence = turb
-            wind += self.axes @ turb
-        if self.has_gust and t >= self.params.gust_start:
-            self._gust_x += V * max(0.0, min(dt, t - self.params.gust_start))
-            g = gust_profile(self._gust_x, self.params.gust_amplitude_ned, self.params.gust_length,
-                             self.params.gust_shape)
-            wind += g
-        return wind
-
-    def _unit_outputs(self, L_v: float, L_w: float):
-        out = []
-        for o, L in ((1, L_v), (3, L_w)):
-            g1, g2 = transverse_output_gain(L)
-            out.append(g1 * self._state[o] + g2 * self._state[o + 1])
+        eta = self.noise(1)[0] if self.has_turbulence else self._no_draws
+        out = np.empty((pos.shape[0], 3))
+        wind_sample_into(float(t), pos, vel, float(dt), self.consts, self.state, eta, out)
         return out

@@ -8,16 +8,17 @@ What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass pl
 (Newton α), the SDC (the compiled ``improved.sdc_update_into`` its object calls) and, in the
 hi-fi plant, the VC; step, quintic and px4 references and waypoint missions; sensor noise and the lever arm; the
 link in every mode ('peers' = 'exchange', 'uniform') with delay and loss, the load's state over
-the link or on board (with its noise); no wind or constant wind; the tabulated (shaped)
-references. Everything else (Dryden
-turbulence, gusts, any controller object passed in, the LM α solver, ``stop_at_maneuver_end``)
-flies the reference loop.
+the link or on board (with its noise); every wind (none, constant, Dryden turbulence with or
+without a mean, the 1-cosine gust: ``model.wind.wind_sample_into``, the kernel
+``WindField.sample`` calls); the tabulated (shaped) references. Everything else (any controller
+object passed in, the LM α solver, ``stop_at_maneuver_end``) flies the reference loop.
 
 Same draws, same order. The reference loop draws its randomness inside the loop; here each
 chunk of steps is pre-drawn in Python by the SAME objects on the same ``np.random.Generator``
 streams (spawned from ``SeedSequence(sim.seed)`` as the reference does) in the order the
 reference draws them: 12 standard normals per vehicle per plant step
-(``VehicleSensors.noise``, each vehicle its own stream), one uniform per link channel per
+(``VehicleSensors.noise``, each vehicle its own stream), with turbulence 5 standard normals per
+plant step (``WindField.noise``, the wind's stream), one uniform per link channel per
 controller step (``FormationLink.loss_draws``) and, with the load's state sensed on board with
 noise, 6 standard normals per vehicle per controller step (``model.sensors.load_noise``, each
 vehicle's load sensor its own stream). A Generator gives the same numbers in one batch as in
@@ -83,8 +84,6 @@ def unsupported_reason(sc: Scenario, controller=None, rotor_model=None, progress
         return f"controller = {sc.controller!r}"
     if sc.controller == "ctc" and sc.sim.alpha_solver != "newton":
         return f"sim.alpha_solver = {sc.sim.alpha_solver!r} (the compiled loop solves (38) by Newton)"
-    if sc.model == "hifi" and sc.wind.kind not in ("none", "constant"):
-        return f"wind.kind = {sc.wind.kind!r}"
     return None
 
 
@@ -227,7 +226,7 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
 
     su = hifi_setup(sc, rotor_model)  # the blocks, state and rates run_hifi starts from
     trim, params, nr, x, nv = su.trim, su.params, su.nr, su.x, sc.n_vehicles
-    sensors, link, load_sensors, onboard = su.sensors, su.link, su.load_sensors, su.onboard
+    sensors, link, load_sensors, onboard, wind = su.sensors, su.link, su.load_sensors, su.onboard, su.wind
     st = hifi.unpack(x, nv, nr)
     ref = su.reference.arrays  # its kernel's arrays
     coop, tol = _coop_state(sc, trim, nv, sc.link)  # run_hifi's SDC sees the scenario's link
@@ -237,7 +236,6 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
     lp = _loop_constants(sc, _COOP_KIND[sc.controller], loads_noisy(load_sensors), tol, n_steps, ctrl_every,
                          inner_every)
     omega_sat = np.ascontiguousarray(st.rotor_speed, dtype=float).copy()
-    wind = np.tile(np.asarray(sc.wind.mean_ned, float) if sc.wind.kind == "constant" else np.zeros(3), (nv + 1, 1))
     sensor_consts = np.stack([s.consts for s in sensors])
     rec = _records(n_steps // sc.sim.record_every + 1, nv, nr)
     info = np.zeros(fl.IN_SIZE)
@@ -249,7 +247,9 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
         n_ctrl = _ctrl_steps(k, k1, ctrl_every)  # the link's and load sensors' draws of [k, k1)
         u_loss = link.loss_draws(n_ctrl)
         eta_load = load_noise(load_sensors, n_ctrl, nv)
-        status, k = fl.hifi_chunk(k, k1, lp, x, params, omega_sat, wind, sensor_consts, eta, eta_load,
+        eta_wind = wind.noise(k1 - k)  # the wind's normals of [k, k1), its own stream
+        status, k = fl.hifi_chunk(k, k1, lp, x, params, omega_sat, (wind.consts, wind.state), eta_wind, sensor_consts,
+                                  eta, eta_load,
                                   (link.consts, link.state), u_loss, ref, coop, stack_arrays, rec, info, est)
         if progress is not None and status == fl.ST_RUNNING:
             progress(k * dt)

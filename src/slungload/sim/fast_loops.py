@@ -45,6 +45,7 @@ from slungload.model import hifi
 from slungload.model import pointmass as pm
 from slungload.model.propulsion import motor_derivative, saturated_speed_command
 from slungload.control.reference import RO_A, RO_FINISHED, RO_INDEX, RO_R, RO_V, reference_sample
+from slungload.model.wind import wind_sample_into
 from slungload.model.link import ideal_link_views, link_is_ideal, link_views, same_view
 from slungload.model.sensors import M_A, M_P, M_Q, M_SIZE, M_V, M_W, load_inputs_into, measure_into
 from slungload.control.flightstack import SC_THRUST_FULL, SP_POSITION, SP_THRUST, SS_THR_SP, stack_inner, stack_outer
@@ -156,13 +157,15 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
 
 
 @njit(cache=True, error_model="numpy")
-def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, sensors, eta, eta_load,
+def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind_field, eta_wind, sensors, eta, eta_load,
                link, u_loss, ref, coop, stacks, rec, info, est):
-    """Plant steps k0 <= k < k1 of ``run_hifi`` (constant or no wind, CTC, VC or SDC).
+    """Plant steps k0 <= k < k1 of ``run_hifi`` (CTC, VC or SDC).
 
     lp : loop constants (LP_*); x : plant state; params : ``hifi.pack_hifi`` (its inflow warm
     start is updated as the reference's); omega_sat : (nv, nr) held rotor-speed command;
-    wind : (nv + 1, 3) constant wind; sensors : (nv, VS_SIZE) each vehicle's ``VehicleSensors.consts``;
+    wind_field = (consts, state) of a ``model.wind.WindField`` (state updated in place), sampled
+    at every step by ``wind.wind_sample_into``; eta_wind : (k1 - k0, N_WIND_DRAWS) its normals
+    (``WindField.noise``); sensors : (nv, VS_SIZE) each vehicle's ``VehicleSensors.consts``;
     eta : (k1 - k0, nv, N_DRAWS) scaled sensor noise of this chunk (``VehicleSensors.noise``);
     eta_load : (controller steps in the chunk, nv, 6) scaled on-board load-sensor noise (read
     only when lp[LP_LOAD_NOISE]; otherwise one row of zeros, ``model.sensors.load_noise``);
@@ -211,9 +214,19 @@ def hifi_chunk(k0, k1, lp, x, params, omega_sat, wind, sensors, eta, eta_load,
     sp = np.empty(10)
     cmd = np.empty((nv, nr))
     scratch = np.empty((16, 3))
+    wc, ws = wind_field
+    wind = np.empty((nv + 1, 3))
+    bp = np.empty((nv + 1, 3))
+    bv = np.empty((nv + 1, 3))
     i_ctrl = 0
     for k in range(k0, k1):
         t = k * dt
+        for b in range(nv + 1):  # wind at every body (ZOH over the step), as run_hifi samples it
+            o = b * ns if b < nv else lo
+            for j in range(3):
+                bp[b, j] = x[o + j]
+                bv[b, j] = x[o + 3 + j]
+        wind_sample_into(t, bp, bv, dt, wc, ws, eta_wind[k - k0], wind)
         xd, n_fail, diag = hifi._diagnostics_kernel(t, x, (omega_sat, wind), params)
         if n_fail > 0:
             info[IN_T] = t

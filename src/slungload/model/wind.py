@@ -3,7 +3,9 @@
 None of these is in the paper's test cases (``wind.kind = "none"`` in tc1/tc2); they are the
 "beyond the paper" disturbances of hifi-model.md. :class:`WindField` is what the sim loop
 uses: ``reset(rng)`` at the start of a run, then ``sample(t, positions, velocities, dt)`` once
-per plant step; the returned wind is held over the step (zero-order hold).
+per plant step; the returned wind is held over the step (zero-order hold). The field is its
+arrays (``consts``, ``state``) and one compiled kernel, :func:`wind_sample_into`, which
+``sample`` calls and the compiled loop (sim/fast_loops.py) calls in every step.
 
 Dryden turbulence (low altitude, h in feet, 10 ft <= h <= 1000 ft)
 ------------------------------------------------------------------

@@ -219,12 +219,10 @@ def test_released_swing_settle_on_the_sampled_loop(ctx):
     g = ev._swing_gradient(cl)
     from slungload.model import pointmass as pm
 
+    x = ev.released_swing_state(cl, 18)
     rv, _, rl, _ = pm.unpack_state(cl.x_trim)
-    axis = (rv[0] - rv[1]) / np.linalg.norm(rv[0] - rv[1])
-    c = rl - rv[0]
-    radial = c - (c @ axis) * axis
-    x = np.zeros(18)
-    x[12:15] = np.cross(axis, radial) * math.radians(ev.DESIGN_SWING_DEG)
+    rv_s, _, rl_s, _ = pm.unpack_state(cl.x_trim + x)
+    assert np.allclose(rv_s, rv) and np.linalg.norm(rl_s - rl) > 0  # only the load is moved
     assert abs(g @ x) == pytest.approx(math.radians(ev.DESIGN_SWING_DEG), rel=1e-3)
     loose = ev.swing_settle_time(sl, cl, fraction=0.2)
     tight = ev.swing_settle_time(sl, cl, fraction=0.05)

@@ -32,6 +32,20 @@ SETTLE_FRACTION = 0.05
 
 
 # --------------------------------------------------------------------------- tilt check
+def released_swing_state(cl: ClosedLoop, n: int) -> np.ndarray:
+    """The sampled loop's state (size n) with the load turned about the vehicles' line by
+    DESIGN_SWING_DEG from the trim, to first order (a chord would also shorten the cables, which
+    the linear model reads as a compression); every other state at the trim."""
+    rv, _, rl, _ = pm.unpack_state(cl.x_trim)
+    axis = rv[0] - rv[1]
+    axis /= np.linalg.norm(axis)
+    c = rl - rv[0]
+    radial = c - (c @ axis) * axis
+    x = np.zeros(n)
+    x[12:15] = np.cross(axis, radial) * math.radians(DESIGN_SWING_DEG)
+    return x
+
+
 def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, ctrl: LinearController, horizon: float = TILT_HORIZON_S) -> dict:
     """Peak extra thrust tilt [deg] after a 10° swing and after a 1 m offset of the formation.
 
@@ -40,18 +54,7 @@ def tilt_peaks(sl: SampledLoop, cl: ClosedLoop, ctrl: LinearController, horizon:
     """
     n = sl.Phi.shape[0]
     trim = cl.design.trim
-    rv, _, rl, _ = pm.unpack_state(cl.x_trim)
-    axis = rv[0] - rv[1]
-    axis /= np.linalg.norm(axis)
-    # the load turned about the vehicles' line by the design swing, to first order (a chord
-    # would also shorten the cables, which the linear model reads as a compression)
-    c = rl - rv[0]
-    radial = c - (c @ axis) * axis
-    th = math.radians(DESIGN_SWING_DEG)
-    cases = {}
-    x_sw = np.zeros(n)
-    x_sw[12:15] = np.cross(axis, radial) * th
-    cases["swing_10deg"] = [x_sw]
+    cases = {"swing_10deg": [released_swing_state(cl, n)]}
     offs = []
     for k in range(3):
         x = np.zeros(n)
@@ -112,13 +115,7 @@ def swing_settle_time(sl: SampledLoop, cl: ClosedLoop, fraction: float = SETTLE_
     when it has not settled by then (or the loop is unstable).
     """
     n = sl.Phi.shape[0]
-    rv, _, rl, _ = pm.unpack_state(cl.x_trim)
-    axis = rv[0] - rv[1]
-    axis /= np.linalg.norm(axis)
-    c = rl - rv[0]
-    radial = c - (c @ axis) * axis
-    x = np.zeros(n)
-    x[12:15] = np.cross(axis, radial) * math.radians(DESIGN_SWING_DEG)
+    x = released_swing_state(cl, n)
     g = np.zeros(n)
     g[:18] = _swing_gradient(cl)
     every = max(1, int(round(TILT_SAMPLE_S / sl.dt)))

@@ -243,6 +243,17 @@ def _twice_averaged_crackle(curve: SCurve, window: float) -> tuple[np.ndarray, n
     return breaks, (j[0] - 2.0 * j[1] + j[2]) / window**2
 
 
+def _segment_frame(p0, p1, n):
+    """(p0, p1, n, length [m], u the unit direction (zero for no move), |n·u|) of one segment."""
+    p0 = np.array(p0, dtype=float)
+    p1 = np.array(p1, dtype=float)
+    n = np.asarray(n, dtype=float)
+    d = p1 - p0
+    length = float(np.linalg.norm(d))
+    u = d / length if length > 0 else np.zeros(3)
+    return p0, p1, n, length, u, abs(float(n @ u))
+
+
 def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
                  pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, g: float = G0) -> SegmentPlan:
     """The swing-limited plan of one rest-to-rest segment (see the module docstring).
@@ -257,14 +268,8 @@ def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
     pendulum_lead : bool  the reference point leads the load by (h/g) ẍ across the plane
     lead_acc_ratio : float  q: the lead adds at most q A to the suspension points' acceleration
     """
-    p0 = np.array(p0, dtype=float)
-    p1 = np.array(p1, dtype=float)
-    n = np.asarray(n, dtype=float)
-    d = p1 - p0
-    length = float(np.linalg.norm(d))
-    u = d / length if length > 0 else np.zeros(3)
+    p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     v_max, a_px4, j_px4 = px4_segment_limits(p0, p1, px4)
-    across = abs(float(n @ u))
     A = g * math.tan(math.radians(zeta_max_deg))  # the load's acceleration bound across the plane
     if across > _MIN_ACROSS:
         accel = min(a_px4, A / across)
@@ -411,13 +416,7 @@ def optimal_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params
 
 
 def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, jerk_max, g, n_grid):
-    p0 = np.array(p0, dtype=float)
-    p1 = np.array(p1, dtype=float)
-    n = np.asarray(n, dtype=float)
-    d = p1 - p0
-    length = float(np.linalg.norm(d))
-    u = d / length if length > 0 else np.zeros(3)
-    across = abs(float(n @ u))
+    p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     if across <= _MIN_ACROSS or length == 0.0:  # in the plane (or no move): the averaged S-curve
         return plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)
     old = plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)

@@ -8,7 +8,7 @@ them), both test cases also fly the swing-damping cooperative controller (SDC), 
 figures and set against the VC in its own table, never in the paper's; and (hi-fi plant) the
 team scenarios, the SDC on its on-board load estimate, the TC1 and TC2 swing-time fronts of
 every controller on the same references (report/frontier.py on its reduced grid
-``REPRODUCE_SWEEP``, 48 runs; the full sweep is ``slungload frontier``) and the gust and
+``REPRODUCE_SWEEP``, 60 runs; the full sweep is ``slungload frontier``) and the gust and
 turbulence table (report/disturbance.py, 12 runs).
 
 Output folder::
@@ -23,7 +23,8 @@ Output folder::
                              disturbance.{md,csv} (gust and Dryden, TC1) (beyond the paper)
     figures/                 fig4_tc1_swing_{reference}.png ... fig8_tc2_swing_{reference}.png,
                              frontier_tc1.png, frontier_tc2.png (the Pareto fronts, beyond the paper)
-    series/                  <run>.parquet (and .csv): every signal of every run
+    series/                  <run>.parquet: every signal of every run, float32 at SERIES_RATE_HZ
+                             (--all-series: every recorded sample in float64; --csv: also CSV)
 
 Failed runs are reported, never hidden, and never stop the others.
 """

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from slungload import load_scenario
@@ -411,6 +411,9 @@ def test_any_toml_loads_or_raises_scenario_error(raw, tmp_path_factory):
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None)
 @given(changes=st.dictionaries(st.one_of(st.sampled_from(PATHS), st.sampled_from([p + ".x" for p in PATHS]),
                                          st.text(max_size=12)), VALUE, min_size=1, max_size=3))
+@example(changes={"formation.a": [None, []]})  # ragged values: found by this test on CI
+@example(changes={"formation.offsets": [[1, 2], [3]]})
+@example(changes={"initial.r_vehicles": [[0, 0, -5], [1]]})
 def test_any_override_loads_or_raises_scenario_error(changes):
     try:
         load_scenario("tc1", **changes)

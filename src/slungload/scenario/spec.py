@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from slungload.scenario.gains import CTCGains, ImprovedGains  # noqa: F401  (the [gains] and [sdc] tables)
-from slungload.scenario.validate import CannotHoverError, ScenarioError, _choice, _num, _set, _vec  # noqa: F401
+from slungload.scenario.validate import CannotHoverError, ScenarioError, _choice, _given, _num, _set, _vec  # noqa: F401
 
 G0 = 9.80665  # standard gravity [m/s^2]
 SEED_MAX = 2**53  # sim.seed: the largest whole number float holds exactly
@@ -212,7 +212,7 @@ class FormationParams:
     phase_deg: float = -90.0  # [deg] bearing of vehicle 1's slot (with radius)
 
     def __post_init__(self):
-        given = [k for k in ("a", "offsets") if np.size(getattr(self, k)) > 0]
+        given = [k for k in ("a", "offsets") if _given(getattr(self, k))]
         _num(self, "radius", nonneg=True)
         _num(self, "phase_deg")
         if self.radius > 0:
@@ -604,8 +604,11 @@ class InitialState:
     load_offset: Any = (0.0, 0.0, 0.0)  # added to the equilibrium load position [m]
 
     def __post_init__(self):
-        if np.size(self.v_vehicles) == 0:
-            _set(self, "v_vehicles", np.zeros(np.shape(self.r_vehicles)))
+        if not _given(self.v_vehicles):
+            try:
+                _set(self, "v_vehicles", np.zeros(np.shape(self.r_vehicles)))
+            except (TypeError, ValueError):
+                pass  # a ragged r_vehicles: refused by name below
         for nm in ("r_vehicles", "v_vehicles"):
             raw = getattr(self, nm)
             try:

@@ -33,6 +33,16 @@ def _set(obj, name, value):
     object.__setattr__(obj, name, value)
 
 
+def _given(value) -> bool:
+    """False for an empty list, tuple or array (a list field's "not given" default), True
+    otherwise. A value numpy cannot read as an array (ragged, mixed) counts as given, so that
+    the field's own check refuses it by name rather than numpy raising here."""
+    try:
+        return np.size(value) > 0
+    except (TypeError, ValueError):
+        return True
+
+
 def _vec(obj, name: str, n: int) -> np.ndarray:
     """Coerce field ``name`` to a read-only float array of length n, or refuse it."""
     raw = getattr(obj, name)

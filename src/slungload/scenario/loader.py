@@ -103,7 +103,7 @@ def _build_section(name: str, cls: type, data: Any):
     try:
         return cls(**data)
     except ScenarioError as exc:
-        fld = exc.field if exc.field.startswith(name + ".") else f"{name}.{exc.field}"
+        fld = exc.field if exc.field == name or exc.field.startswith(name + ".") else f"{name}.{exc.field}"
         raise ScenarioError(fld, exc.value, exc.reason) from None
 
 

@@ -234,15 +234,17 @@ def batch_key() -> str:
 
 
 def _marker(batch: str) -> Path:
-    import tempfile
-
-    return Path(tempfile.gettempdir()) / f"slungload-compiling-{batch}"
+    """The batch's marker, in the cache root beside the kernels (the one place outside ``--out``
+    the package writes), not the system's temp folder."""
+    return cache_root() / f"compiling-{batch}"
 
 
 def _claim(batch: str) -> bool:
     """True for the first process of ``batch`` to ask (an O_EXCL marker file); True when that cannot be told."""
     try:
-        os.close(os.open(_marker(batch), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        marker = _marker(batch)
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         return True
     except FileExistsError:
         return False

@@ -65,7 +65,8 @@ class VehicleParams:
             raise ScenarioError("drag_area", self.drag_area.tolist(), "areas must be non-negative")
         # Products of inertia enter the tensor with a minus sign: J = [[J11,-J12,-J13],...].
         J = np.array([[jd[0], -jp[0], -jp[1]], [-jp[0], jd[1], -jp[2]], [-jp[1], -jp[2], jd[2]]])
-        eig = np.linalg.eigvalsh(J)
+        # judged on J scaled to order one: a huge but finite inertia must not overflow before it is
+        eig = np.linalg.eigvalsh(J / (float(np.max(np.abs(J))) or 1.0))
         if np.any(eig <= 0):
             raise ScenarioError("inertia_diag", jd.tolist(), "inertia tensor is not positive definite")
         if not (eig[0] + eig[1] >= eig[2] - 1e-9):

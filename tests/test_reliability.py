@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -414,12 +415,28 @@ def test_any_toml_loads_or_raises_scenario_error(raw, tmp_path_factory):
 @example(changes={"formation.a": [None, []]})  # ragged values: found by this test on CI
 @example(changes={"formation.offsets": [[1, 2], [3]]})
 @example(changes={"initial.r_vehicles": [[0, 0, -5], [1]]})
+@example(changes={"vehicle.inertia_diag": [1e308, 1e308, 1.7e308]})  # overflowed numpy in the check once
 def test_any_override_loads_or_raises_scenario_error(changes):
     try:
         load_scenario("tc1", **changes)
     except ScenarioError:
         pass
 
+
+
+@pytest.mark.parametrize("diag, ok", [([1e308, 1e308, 1.7e308], True), ([1e300, 1.0, 1.0], False),
+                                      ([1e-12, 1e-12, 1.5e-12], True), ([1e-12, 1e-12, 2.5e-12], False)])
+def test_inertia_checks_hold_at_any_scale_without_numpy_warnings(diag, ok):
+    # the triangle and definiteness checks are scale-free: judged on J scaled to order one
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            load_scenario("tc1", **{"vehicle.inertia_diag": diag, "vehicle.inertia_products": [0.0, 0.0, 0.0]})
+            accepted = True
+        except ScenarioError as e:
+            assert "inertia_diag" in str(e)
+            accepted = False
+    assert accepted is ok
 
 JSON_EXAMPLES = 20
 

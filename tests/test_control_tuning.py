@@ -72,12 +72,22 @@ def test_ctc_delay_instability_does_not_depend_on_its_gains():
     sc_link = load_scenario("tc1", **{"sensors.payload_source": "link"})
     ctx = ev.Context.of(sc_link)
     ctx0 = ev.Context.of(sc_link, actuator_lag=0.0, delay=0.0)
+    assert tn.default_loop(ctx, "ctc") == "continuous" and tn.default_loop(ctx, "sdc") == "sampled"
     for _ in range(4):
         x = rng.uniform(np.log(0.05), np.log(5.0), 8)
         g = tn._ctc_from(SC, x)
         assert ev.evaluate(ctx, "ctc", g, with_tilt=False).summary_sampled["max_real"] > 1.0
         if ev.evaluate(ctx0, "ctc", g, with_tilt=False).summary_continuous["max_real"] < 0:
             assert ev.evaluate(ctx0, "ctc", g, with_tilt=False).summary_sampled["max_real"] < 0
+
+
+def test_paper_ctc_is_stable_on_the_sampled_loop_under_the_shipped_reading(ctx):
+    """Load sensed on board (the shipped reading): the paper gains' sampled loop is stable, if
+    barely (the CoG's near-zero poles), so the CTC is tuned on the sampled loop by default."""
+    rep = ev.evaluate(ctx, "ctc", SC.gains, with_tilt=False)
+    assert rep.summary_sampled["max_real"] < 0
+    assert rep.summary_sampled["swing_damping"] < 0.05  # the barely damped swing mode
+    assert tn.default_loop(ctx, "ctc") == "sampled"
 
 
 @pytest.fixture(scope="module")

@@ -38,7 +38,8 @@ def cmd_tune(args) -> int:
     st = TuneSettings(cog_time_constant=args.cog_time_constant, tilt_budget_deg=args.tilt_budget,
                       min_stiffness=args.min_stiffness,
                       maxiter=args.maxiter, popsize=args.popsize, seed=args.seed, polish=not args.no_polish,
-                      objective=args.objective, min_swing_damping=args.min_swing_damping)
+                      objective=args.objective, min_swing_damping=args.min_swing_damping,
+                      loop=None if args.loop == "auto" else args.loop)
     write = Path(args.write) if getattr(args, "write", None) else None
     if write is not None:  # refused before the tune, not after minutes of it
         if write.is_dir():
@@ -104,6 +105,10 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
                         "10° swing takes to stay below 0.5° (sampled loop), swing damping >= --min-swing-damping")
     p.add_argument("--min-swing-damping", type=float, default=TuneSettings.min_swing_damping,
                    help="--objective settle: the swing modes' damping floor on the sampled loop")
+    p.add_argument("--loop", choices=("auto", "sampled", "continuous"), default="auto",
+                   help="the linearisation tuned on: sampled (link delay, ZOH, actuator lag) or continuous; auto "
+                        "(default): sampled, except the CTC's with the load's state over the delayed link, whose "
+                        "sampled loop no CTC gain stabilises")
     p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter,
                    help=f"differential-evolution generations (default {TuneSettings.maxiter})")
     p.add_argument("--popsize", type=int, default=TuneSettings.popsize,

@@ -23,9 +23,12 @@ actuator lag; the gust table's threshold), with the swing modes damped at least
 among designs damped alike the one that tilts least wins. The SDC is searched over its
 closed-loop poles across the cable plane (``placement.place_sdc_gains``, an exact pole
 placement), on the sampled loop; the CTC over its own diagonal gains (K_δ, K_ε, K_ρ, K_σ,
-across the plane and in it), on the continuous loop: its sampled loop is unstable for every
-gain (the cancellation term of (31) has none in it). Differential evolution with a fixed seed,
-so a tune is reproducible.
+across the plane and in it), on the sampled loop when the load's state is fresh on board (the
+shipped reading: there the paper's gains are stable, max Re -5.7e-6 1/s, and the tune finds
+better damped ones), and on the continuous loop when it arrives over the delayed link: there
+the sampled loop is unstable for every gain (the cancellation term of (31) has none in it;
+tests/test_control_tuning.py). ``TuneSettings.loop`` (``tune --loop``) chooses either.
+Differential evolution with a fixed seed, so a tune is reproducible.
 """
 from __future__ import annotations
 
@@ -61,8 +64,8 @@ class TuneSettings:
     seed: int = 0
     polish: bool = True  # finish with L-BFGS-B from the best member (scipy's polish)
     # which linearisation the objective is evaluated on: 'sampled' (delay, ZOH, actuator lag) or
-    # 'continuous'; None: 'sampled' for the SDC, 'continuous' for the CTC (its sampled loop is
-    # unstable for every gain: the cancellation term does not depend on them)
+    # 'continuous'; None: default_loop (the sampled one, except the CTC's with the load's state
+    # over the link, unstable for every gain: the cancellation term does not depend on them)
     loop: str | None = None
     objective: str = "damping"  # 'damping' (max swing damping) or 'settle' (min released-swing settle time)
     # 'settle': the swing modes' damping floor on the sampled loop (issue 15's bar on the flown,
@@ -192,6 +195,15 @@ def _ctc_from(sc, x):
 _CTC_BOUNDS = [(math.log(1e-2), math.log(1e2))] * 8
 
 
+def default_loop(ctx: Context, controller: str) -> str:
+    """The loop a tune works on by default: the sampled one (delay, ZOH, lag), except the CTC's
+    when any vehicle sees the load's state late (over the link, or 'uniform' mode), where the
+    sampled loop is unstable for every CTC gain and only the continuous one can be shaped."""
+    if controller == "ctc" and np.any(ctx.delays[:, 2] > 0):
+        return "continuous"
+    return "sampled"
+
+
 def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = None,
          actuator_lag: float | None = None, progress=None) -> TuneResult:
     """Choose gains on the coupled closed loop (module docstring); deterministic for a seed.
@@ -210,7 +222,7 @@ def tune(sc: Scenario, controller: str = "sdc", settings: TuneSettings | None = 
     ctx = Context.of(sc, actuator_lag)
     make = _sdc_from if controller == "sdc" else _ctc_from
     bounds = _SDC_BOUNDS if controller == "sdc" else _CTC_BOUNDS
-    loop = st.loop or ("sampled" if controller == "sdc" else "continuous")
+    loop = st.loop or default_loop(ctx, controller)
     key = "summary_sampled" if loop == "sampled" else "summary_continuous"
 
     def objective(x):

@@ -236,3 +236,24 @@ def test_predicted_warm_start_changes_iterations_not_the_answer():
         w_prev, w = w, w_new
         its, its_plain = its + it, its_plain + it_plain
     assert its < its_plain
+
+
+def test_a_compressed_cable_root_is_reported_as_such_not_as_non_convergence():
+    """The LM from α = 0 reaches (38)'s spurious root for ρ = [0, 0, 3] m (the test above): the
+    controller refuses it, and the error says the solve converged to an unphysical root (a run
+    once ended 'did not converge: |r| = 1e-10 N', which read as a solver fault)."""
+    from slungload.control.ctc import AlphaSolveError
+
+    tr = D.trim
+    r_r = np.array([0.0, 0.0, -11.3895])
+    rv = r_r + tr.d_bar
+    rl = rv[0] + tr.c_bar[0]
+    view = FormationView(0.0, rv, np.zeros((2, 3)), rl, np.zeros(3))
+    ref = ReferenceSample(r_r + np.array([0.0, 0.0, 3.0]), np.zeros(3), np.zeros(3))
+    with pytest.raises(AlphaSolveError) as exc:
+        CooperativeTransportController(SC, solver="lm").update(0.0, [view, view], ref)
+    assert exc.value.unphysical and exc.value.residual_norm <= TOL
+    assert "compressed" in str(exc.value) and "did not converge" not in str(exc.value)
+    np.testing.assert_allclose(exc.value.x[:3], [0.0, 0.0, 3.0], atol=1e-9)  # ρ, as solved
+    far = AlphaSolveError(10 * TOL, 50, np.zeros(6), TOL)
+    assert not far.unphysical and "did not converge" in str(far)

@@ -33,14 +33,22 @@ from slungload.scenario.spec import G0, Scenario, ScenarioError
 
 
 class AlphaSolveError(RuntimeError):
-    """The implicit equation (38) for α did not converge."""
+    """The implicit equation (38) for α has no usable solution: the iteration did not converge,
+    or (``residual_norm`` within ``tolerance``) it converged to a root with a model cable
+    compressed, which is no physical configuration (:func:`alpha_is_physical`)."""
 
-    def __init__(self, residual_norm: float, iterations: int, x):
+    def __init__(self, residual_norm: float, iterations: int, x, tolerance: float = float("nan")):
         self.residual_norm = residual_norm
         self.iterations = iterations
         self.x = np.asarray(x)
-        super().__init__(f"alpha solve (38) did not converge: |r| = {residual_norm:.3e} N after "
-                         f"{iterations} iterations at x = {np.array2string(self.x, precision=4)}")
+        self.unphysical = bool(residual_norm <= tolerance)  # converged, but not to a physical root
+        at = f"at x = (ρ, σ) = {np.array2string(self.x, precision=4)}"
+        if self.unphysical:
+            msg = (f"alpha solve (38) converged (|r| = {residual_norm:.3e} N, {iterations} iterations) to a "
+                   f"root with a model cable compressed, no physical configuration, {at}")
+        else:
+            msg = f"alpha solve (38) did not converge: |r| = {residual_norm:.3e} N after {iterations} iterations {at}"
+        super().__init__(msg)
 
 
 @dataclass(frozen=True)
@@ -591,7 +599,7 @@ class CooperativeTransportController:
             if x is None:
                 x = np.concatenate((rho, sigma))
             if self.raise_on_failure:
-                raise AlphaSolveError(float(nr), int(it), x)
+                raise AlphaSolveError(float(nr), int(it), x, self.tol)
         self.alpha[i] = alpha
         return ui, alpha
 

@@ -196,7 +196,7 @@ def _build_result(sc, rec, hifi_plant: bool, reason: EndReason, message: str, wa
                   wall_time=time.perf_counter() - wall0, **data)
 
 
-def _end(status: int, info: np.ndarray) -> tuple[EndReason, str]:
+def _end(status: int, info: np.ndarray, alpha_tol: float) -> tuple[EndReason, str]:
     """End reason and message, worded as the reference loops word them."""
     t = info[fl.IN_T]
     if status in (fl.ST_TIME_UP, fl.ST_RUNNING):
@@ -206,7 +206,8 @@ def _end(status: int, info: np.ndarray) -> tuple[EndReason, str]:
     if status == fl.ST_ALPHA:
         from slungload.control.ctc import AlphaSolveError
 
-        exc = AlphaSolveError(float(info[fl.IN_RESIDUAL]), int(info[fl.IN_COUNT]), info[fl.IN_VEC:fl.IN_VEC + 6].copy())
+        exc = AlphaSolveError(float(info[fl.IN_RESIDUAL]), int(info[fl.IN_COUNT]), info[fl.IN_VEC:fl.IN_VEC + 6].copy(),
+                              alpha_tol)
         return EndReason.SOLVER_FAILED, f"t = {t:.3f} s: {exc}"
     if status == fl.ST_DIVERGED:
         return EndReason.DIVERGED, f"t = {t:.3f} s: state is not finite"
@@ -255,7 +256,7 @@ def run_hifi_fast(sc: Scenario, rotor_model: str | None = None, progress=None) -
                                   (link.consts, link.state), u_loss, ref, coop, stack_arrays, rec, info, est)
         if progress is not None and status == fl.ST_RUNNING:
             progress(k * dt)
-    end_reason, message = _end(status, info)
+    end_reason, message = _end(status, info, tol)
     res = _build_result(sc, rec, True, end_reason, message, wall0)
     if onboard is not None:
         onboard.attach(res)
@@ -294,5 +295,5 @@ def run_pointmass_fast(sc: Scenario) -> Result:
         eta_load = load_noise(load_sensors, n_ctrl, nv)
         status, k = fl.pointmass_chunk(k, k1, lp, x, p, u, eta_load, (link.consts, link.state), u_loss, ref, coop,
                                        rec, info)
-    end_reason, message = _end(status, info)
+    end_reason, message = _end(status, info, tol)
     return _build_result(sc, rec, False, end_reason, message, wall0)

@@ -348,3 +348,69 @@ def test_reproduce_frontier_runs_and_section_from_synthetic_records(tmp_path):
         b = best_under(pts, r["controller"], FR.REPRODUCE_ZETA_MAX)
         assert (r["t_m"], r["reference"]) == (b.t_m, b.label)
     assert all(f.exists() and f.stat().st_size > 0 for f in figs) and "swing-time frontier" in md
+
+
+# --------------------------------------------------------------------------- the suspension points' bound
+def test_authority_is_the_tilt_limit_with_the_load_share():
+    """At a_auth the vehicle's thrust, trim plus m a_auth + (m_l/2) g tan ζ across the plane, is
+    tilted exactly MPC_TILTMAX_AIR from the vertical (TC1: the tilt binds, not the thrust);
+    "authority" plans with half of it, a number as given, "MPC_ACC_HOR" PX4's limit."""
+    from slungload.control.shaping import AUTHORITY_SHARE, authority_acceleration, lead_acc_bound
+    from slungload.model.geometry import trim_for
+
+    trim = trim_for(TC1)
+    a = authority_acceleration(TC1, trim, N, 2.0)
+    m, ml = TC1.vehicle.mass, TC1.payload.mass
+    for u in trim.u_bar:
+        f = u + (m * a + 0.5 * ml * G0 * math.tan(math.radians(2.0))) * N
+        assert math.degrees(math.atan2(np.linalg.norm(f[:2]), -f[2])) == pytest.approx(TC1.px4.MPC_TILTMAX_AIR, rel=1e-12)
+    spec = dataclasses.replace(TC1.reference, lead_acc_max="authority")
+    assert lead_acc_bound(TC1, spec) == pytest.approx(AUTHORITY_SHARE * a, rel=1e-12)
+    assert lead_acc_bound(TC1, dataclasses.replace(spec, lead_acc_max=5.5)) == 5.5
+    assert lead_acc_bound(TC1) == TC1.px4.MPC_ACC_HOR  # the default
+    assert SHAPER.lead_acc_max == TC1.px4.MPC_ACC_HOR
+
+
+def test_tabulated_plan_at_the_authority_bound_meets_every_bound():
+    """Residuals on the tabulated reference of TC1's 15 m move at q = 30 (swing-limited: no LP):
+    the reference point's acceleration across the plane stays within P_max and beyond
+    MPC_ACC_HOR (the new bound is the one that acts), the load within g tan ζ, rest to rest."""
+    sc = load_scenario("tc1", **{"reference.kind": "swing-limited", "reference.lead_acc_ratio": 30.0,
+                                 "reference.lead_acc_max": "authority"})
+    sh = Shaper.for_scenario(sc)
+    p0, p1 = np.array(MOVES[0][0]), np.array(MOVES[0][1])
+    h, rows = sh.tabulate(p0, p1)
+    a_n = rows[:, 6:9] @ N
+    assert TC1.px4.MPC_ACC_HOR < np.max(np.abs(a_n)) <= sh.lead_acc_max * (1 + 1e-9)
+    plan = sh.plan(p0, p1)
+    x = plan.load_path(np.arange(rows.shape[0]) * h)
+    assert np.max(np.abs(x[2])) <= G0 * math.tan(math.radians(sc.reference.zeta_max_deg)) * (1 + 1e-9)
+    assert np.max(np.abs(rows[:, 3:6])) <= sc.px4.MPC_XY_CRUISE
+    np.testing.assert_allclose(rows[-1], np.concatenate([p1, np.zeros(6)]), atol=1e-12)
+    np.testing.assert_allclose(rows[0], np.concatenate([p0, np.zeros(6)]), atol=1e-12)
+
+
+def test_swing_optimal_duration_tends_to_the_bound_as_the_lead_bound_grows():
+    """q large, so P = P_max: the time-optimal plan's excess over 2 sqrt(D/A) shrinks as P_max
+    grows, within the order of one reversal 2 sqrt(2 c A / P_max)."""
+    p0, p1 = (0.0, 0.0, -11.0), (1.5, 0.0, -11.0)
+    T0 = swing_bound_time(1.5, 2.0)
+    A = G0 * math.tan(math.radians(2.0))
+    gaps = [optimal_segment(p0, p1, N, H, 2.0, TC1.px4, True, 1e3, n_grid=80, lead_acc_max=P).duration - T0
+            for P in (3.0, 8.0, 100.0)]
+    assert 0 < gaps[2] < gaps[1] < gaps[0]
+    assert gaps[2] < 2.0 * 2.0 * math.sqrt(2.0 * H / G0 * A / 100.0)
+
+
+@pytest.mark.parametrize("value, reason", [("x", "expected a number"), (-1.0, "positive"), (True, "number"),
+                                           (0.0, "positive"), (1e3, "<= 100")])
+def test_lead_acc_max_is_validated_by_name(value, reason):
+    with pytest.raises(ScenarioError, match=f"reference.lead_acc_max.*{reason}"):
+        load_scenario("tc1", **{"reference.lead_acc_max": value})
+
+
+def test_authority_refused_when_the_trim_tilt_leaves_none():
+    sc = load_scenario("tc1", **{"reference.kind": "swing-limited", "reference.lead_acc_max": "authority",
+                                 "px4.MPC_TILTMAX_AIR": 10.0})  # the trim thrust is tilted 13.5°
+    with pytest.raises(ScenarioError, match="reference.lead_acc_max.*authority"):
+        Shaper.for_scenario(sc)

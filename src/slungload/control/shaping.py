@@ -35,8 +35,8 @@ its reference.
       vehicles' own limits (MPC_ACC_HOR, MPC_XY_CRUISE, the vertical ones) on the whole;
     - snap ≤ S = q (g/h) A_u, q = ``reference.lead_acc_ratio``: the reference point's
       acceleration across the plane is n·u (ẍ_l + (h/g) x_l⁗), so the lead adds at most q A to
-      it: the suspension points accelerate by at most (1 + q) A (and never beyond MPC_ACC_HOR,
-      which caps S at (g/h)(MPC_ACC_HOR/|n·u| - A_u));
+      it: the suspension points accelerate by at most (1 + q) A (and never beyond P_max =
+      MPC_ACC_HOR or ``reference.lead_acc_max``, which caps S at (g/h)(P_max/|n·u| - A_u));
     - jerk J = A_u / t_j with t_j = sqrt(A_u / S) = sqrt(h / (g q)). With the default q = 1,
       t_j = sqrt(h/g) = 1/ω_p, the pendulum's own time scale: J = A ω_p and S = A ω_p², so the
       planned swing ζ = atan(ẍ/g) never turns faster than a free pendulum swinging at the bound
@@ -66,7 +66,8 @@ its reference.
 
     - |ẍ| ≤ A_u (the swing bound, and MPC_ACC_HOR), |ẋ| ≤ MPC_XY_CRUISE;
     - the suspension points' acceleration across the plane |ẍ + c x⁗| ≤ P, P = min((1 + q) A_u,
-      MPC_ACC_HOR/|n·u|): the bound the averaged S-curve meets (its snap ≤ q (g/h) A_u);
+      P_max/|n·u|), P_max = MPC_ACC_HOR unless ``reference.lead_acc_max`` says otherwise (below):
+      the bound the averaged S-curve meets (its snap ≤ q (g/h) A_u);
     - when J_p > 0, their jerk |x⃛ + c x⁽⁵⁾| ≤ J_p/|n·u| (what the vehicles' tilt rate follows);
     - rest to rest: x, ẋ, ẍ, x⃛, x⁗ zero at the start, (D, 0, 0, 0, 0) at the end.
 
@@ -81,6 +82,53 @@ its reference.
     error (checked in the tests). The plan takes about 2 sqrt(D/A) plus one transition of the
     swing (≈ 2 sqrt(2 c A / P) for the acceleration's reversal). Segments with no component
     across the plane fly the averaged S-curve of the PX4 limits, as in 'swing-limited'.
+
+``reference.lead_acc_max`` = P_max (both swing planners): the suspension points' acceleration bound
+    Above, the suspension points' acceleration across the plane is held to P_max =
+    MPC_ACC_HOR = 3 m/s^2 (the default, ``"MPC_ACC_HOR"``). That is a limit of PX4's trajectory
+    generator in auto modes, not of the vehicle (PX4's PositionControl applies none): the cooperative controller's a_sp = u_i/m reaches the vehicle as an offboard
+    acceleration setpoint, limited only by MPC_TILTMAX_AIR and the thrust limits (MPC_THR_MAX,
+    the vertical priority of MPC_THR_XY_MARG). The planner replaces the trajectory generator, so
+    the physical bound is the vehicles' own authority with their load share
+    (:func:`authority_acceleration`), evaluated at trim for a move across the plane:
+
+    - vehicle i's trim thrust ū_i (Lemma 1) has a vertical part F_v (its weight and its share of
+      the load's) and a horizontal part h_i (its cable's pull within the plane); at constant
+      height the tilt limit allows a horizontal thrust R = F_v tan(MPC_TILTMAX_AIR), the thrust
+      limit sqrt((MPC_THR_MAX T_full)^2 - F_v^2), T_full = Σ_j kT_j Ω_max^2; the smaller holds;
+    - the force it can add along ±n is f = sqrt(R^2 - |h_i|^2 + (n·h_i)^2) - |n·h_i| (h_i ⊥ n for
+      two vehicles: sqrt(R^2 - |h_i|^2));
+    - of f, (m_l/N) g tan ζ_max pulls its share of the load across (the load at the swing bound);
+      the rest accelerates the vehicle: a_auth = min_i (f - (m_l/N) g tan ζ_max)/m.
+
+    ``"authority"`` plans with P_max = AUTHORITY_SHARE a_auth, AUTHORITY_SHARE = 1/2: the other
+    half of the tilt is left to the feedback (slot and CoG loops, swing damping, gusts) and to
+    what the plan does not model (vertical accelerations, drag, the vehicles' tilt dynamics).
+    TC1 and TC2 (m = 70 kg, m_l = 100 kg, F_v = 1176.8 N, |h_i| = 282.9 N, 45°; T_full = 3264 N
+    leaves the tilt binding): R = 1176.8 N, f = 1142.3 N, at ζ_max = 2° a_auth = 16.07 m/s^2,
+    P_max = 8.04 m/s^2 (tri3 6.47, quad4 6.26). A number sets P_max in m/s^2 directly. P_max
+    bounds (1 + q) A too, so it matters only for q ≳ P_max/A - 1 (q > 8 on TC1 at 2°).
+    TC1 (15 m, h = 8.67 m) durations [s] (``Shaper.plan(...).duration``; bound 2√(D/(g tan ζ))):
+
+    ======  ===  =====  ==================  ==================  ==================  ==================
+    ζ_plan  q    bound  limited, MPC_ACC..  optimal, MPC_ACC..  limited, authority  optimal, authority
+    ======  ===  =====  ==================  ==================  ==================  ==================
+    1.75°   8    14.15  15.15               14.88               15.15               14.88
+    1.9°    8    13.58  14.58               14.28               14.58               14.28
+    2°      8    13.24  14.25               13.95               14.24               13.96
+    2°      3    13.24  14.88               14.27               14.88               14.27
+    2°      1    13.24  16.09               14.65               16.09               14.65
+    1.75°   30   14.15  15.09               14.82               14.71               14.60
+    1.85°   30   13.76  14.74               14.45               14.34               14.29
+    1.9°    30   13.58  14.57               14.32               14.16               14.09
+    2°      16   13.24  14.25               13.95               13.94               13.80
+    2°      30   13.24  14.25               13.95               13.83               13.70
+    ======  ===  =====  ==================  ==================  ==================  ==================
+
+    At 2° the time-optimal plan's excess over the bound falls from 0.71 s (MPC_ACC_HOR) to 0.46 s
+    (authority, q 30; q 60 the same): the swing's reversal ≈ 2 sqrt(2 c A / P_max) = 0.39 s plus
+    the grid's T/N. So even at the vehicles' authority a 2° plan flown with no overshoot ends at
+    t_m ≈ 5 + 13.70 = 18.70 s.
 
 ``reference.preview`` = τ (both swing planners)
     The tabulated acceleration, which every controller takes as its feed-forward, is the plan's
@@ -106,6 +154,7 @@ SNAP_TOLERANCE = 1e-9  # relative slack of the planner's snap check
 OPT_GRID = 200  # grid steps of the swing-optimal plan (its crackle is constant on each)
 OPT_TIME_LIMIT = 30.0  # [s] per LP; one that runs out is taken as infeasible
 OPT_REL_TOL = 1e-3  # relative width of the bisection of the swing-optimal plan's duration
+AUTHORITY_SHARE = 0.5  # reference.lead_acc_max = "authority": the plan may use half the vehicles' authority
 _MIN_ACROSS = 1e-9  # |n·u| below which a segment is taken to lie in the cable plane
 
 
@@ -130,6 +179,67 @@ def mission_bound_time(points, frame_n, zeta_max_deg: float, hold: float = 0.0) 
     n = np.asarray(frame_n, dtype=float)
     moves = [swing_bound_time(abs(float(n @ (b - a))), zeta_max_deg) for a, b in zip(pts[:-1], pts[1:])]
     return float(sum(moves) + hold * pts.shape[0]), moves
+
+
+# --------------------------------------------------------------------------- the vehicles' authority
+def authority_acceleration(sc: Scenario, trim, n, zeta_max_deg: float, px4: PX4Params | None = None) -> float:
+    """a_auth [m/s^2]: the largest acceleration across the cable plane (along ±n) every vehicle
+    can give itself at trim while its share of the load hangs at ζ_max (module docstring,
+    ``reference.lead_acc_max = "authority"``).
+
+    Per vehicle i, with ū_i its trim thrust (Lemma 1: weight plus its cable's pull), F_v = |ū_i,z|,
+    h_i its horizontal part, R the largest horizontal thrust at that vertical thrust,
+
+        R = min(F_v tan(MPC_TILTMAX_AIR), sqrt((MPC_THR_MAX T_full)^2 - F_v^2)),
+
+    T_full = Σ_j kT_j Ω_max^2 (the quadratic control model, as the scenario's lift check), the
+    force f it can add along ±n solves |h_i ± f n| = R: f = sqrt(R^2 - |h_i|^2 + (n·h_i)^2) - |n·h_i|;
+    from it the vehicle pulls its load share across, (m_l/N) g tan ζ_max, and accelerates itself:
+    a_auth = min_i (f - (m_l/N) g tan ζ_max)/m.
+    """
+    px4 = px4 or sc.px4
+    m, ml = sc.vehicle.mass, sc.payload.mass
+    u_bar = np.atleast_2d(np.asarray(trim.u_bar, dtype=float))
+    nv = u_bar.shape[0]
+    n = np.asarray(n, dtype=float)
+    n = np.array([n[0], n[1], 0.0]) / max(np.linalg.norm(n[:2]), 1e-12)
+    n_up = float(np.sum(sc.rotor_layout.upper))
+    t_full = (n_up * sc.rotor.kT_up + (len(sc.rotor_layout.upper) - n_up) * sc.rotor.kT_down) * sc.motor.omega_max ** 2
+    t_max = px4.MPC_THR_MAX * t_full
+    pull = (ml / nv) * G0 * math.tan(math.radians(zeta_max_deg))
+    best = math.inf
+    for u in u_bar:
+        f_v, hor = abs(float(u[2])), np.array([u[0], u[1], 0.0])
+        r = min(f_v * math.tan(math.radians(px4.MPC_TILTMAX_AIR)), math.sqrt(max(t_max**2 - f_v**2, 0.0)))
+        nh = abs(float(n @ hor))
+        f = math.sqrt(max(r**2 - float(hor @ hor) + nh**2, 0.0)) - nh
+        best = min(best, (f - pull) / m)
+    return best
+
+
+def lead_acc_bound(sc: Scenario, spec: ReferenceSpec | None = None, px4: PX4Params | None = None, trim=None,
+                   n=None) -> float:
+    """``reference.lead_acc_max`` resolved [m/s^2]: a number as given, "MPC_ACC_HOR" PX4's
+    trajectory-generator limit, "authority" AUTHORITY_SHARE times :func:`authority_acceleration`
+    (refused when that leaves nothing: a ScenarioError naming the key)."""
+    spec, px4 = spec or sc.reference, px4 or sc.px4
+    v = spec.lead_acc_max
+    if v == "MPC_ACC_HOR":
+        return float(px4.MPC_ACC_HOR)
+    if v != "authority":
+        return float(v)
+    if trim is None or n is None:
+        from slungload.control.improved import formation_frame
+        from slungload.model.geometry import trim_for
+
+        trim = trim_for(sc)
+        n = formation_frame(trim)[0][:, 0]
+    a = authority_acceleration(sc, trim, n, spec.zeta_max_deg, px4)
+    if not a > 0:
+        raise ScenarioError("reference.lead_acc_max", v,
+                            f"the vehicles have no acceleration authority across the cable plane left at trim "
+                            f"(a_auth = {a:.3g} m/s^2 with px4.MPC_TILTMAX_AIR = {px4.MPC_TILTMAX_AIR:g} deg)")
+    return AUTHORITY_SHARE * a
 
 
 # --------------------------------------------------------------------------- the planner
@@ -255,7 +365,8 @@ def _segment_frame(p0, p1, n):
 
 
 def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
-                 pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, g: float = G0) -> SegmentPlan:
+                 pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, g: float = G0,
+                 lead_acc_max: float | None = None) -> SegmentPlan:
     """The swing-limited plan of one rest-to-rest segment (see the module docstring).
 
     Parameters
@@ -267,18 +378,23 @@ def plan_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
     px4 : PX4Params  the vehicles' limits (MPC_XY_CRUISE, MPC_ACC_HOR, MPC_JERK_AUTO, vertical)
     pendulum_lead : bool  the reference point leads the load by (h/g) ẍ across the plane
     lead_acc_ratio : float  q: the lead adds at most q A to the suspension points' acceleration
+    lead_acc_max : float or None  [m/s^2]  P_max, bound on the suspension points' acceleration
+        across the plane (``reference.lead_acc_max`` resolved, :func:`lead_acc_bound`); None:
+        px4.MPC_ACC_HOR
     """
     p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     v_max, a_px4, j_px4 = px4_segment_limits(p0, p1, px4)
     A = g * math.tan(math.radians(zeta_max_deg))  # the load's acceleration bound across the plane
+    p_max = px4.MPC_ACC_HOR if lead_acc_max is None else float(lead_acc_max)
     if across > _MIN_ACROSS:
         accel = min(a_px4, A / across)
-        room = (g / depth) * (px4.MPC_ACC_HOR / across - accel)
+        room = (g / depth) * (p_max / across - accel)
         snap = min(lead_acc_ratio * (g / depth) * accel, room)
         if not room > 0:
+            what = "px4.MPC_ACC_HOR" if lead_acc_max is None else "reference.lead_acc_max"
             raise ScenarioError("reference.zeta_max_deg", zeta_max_deg,
                                 f"the load's acceleration bound {accel * across:.3g} m/s^2 leaves no margin below "
-                                f"px4.MPC_ACC_HOR = {px4.MPC_ACC_HOR:g} m/s^2 for the pendulum lead")
+                                f"{what} = {p_max:g} m/s^2 for the pendulum lead")
         window = math.sqrt(accel / snap)
         jerk = accel / window
     else:
@@ -400,28 +516,31 @@ _OPT_CACHE: dict = {}  # the plans computed in this process, by their inputs (ea
 
 def optimal_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
                     pendulum_lead: bool = True, lead_acc_ratio: float = 1.0, jerk_max: float = 0.0,
-                    g: float = G0, n_grid: int = OPT_GRID) -> SegmentPlan:
+                    g: float = G0, n_grid: int = OPT_GRID, lead_acc_max: float | None = None) -> SegmentPlan:
     """The swing-optimal (time-optimal, LP) plan of one rest-to-rest segment (module docstring).
 
     Parameters as :func:`plan_segment`, and
     jerk_max : float  [m/s^3]  J_p, bound on the reference point's jerk across the plane (0: none)
     n_grid : int  grid steps of the piecewise-constant crackle
     """
+    p_max = px4.MPC_ACC_HOR if lead_acc_max is None else float(lead_acc_max)
     key = (tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)), float(depth),
-           float(zeta_max_deg), px4, bool(pendulum_lead), float(lead_acc_ratio), float(jerk_max), float(g), int(n_grid))
+           float(zeta_max_deg), px4, bool(pendulum_lead), float(lead_acc_ratio), float(jerk_max), float(g), int(n_grid),
+           p_max)
     if key not in _OPT_CACHE:
         _OPT_CACHE[key] = _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio,
-                                           jerk_max, g, n_grid)
+                                           jerk_max, g, n_grid, p_max)
     return _OPT_CACHE[key]
 
 
-def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, jerk_max, g, n_grid):
+def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, jerk_max, g, n_grid,
+                     p_max):
     p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     if across <= _MIN_ACROSS or length == 0.0:  # in the plane (or no move): the averaged S-curve
-        return plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)
-    old = plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g)
+        return plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g, p_max)
+    old = plan_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, g, p_max)
     accel, speed = old.accel, old.speed
-    lead_acc = min((1.0 + lead_acc_ratio) * accel, px4.MPC_ACC_HOR / across)
+    lead_acc = min((1.0 + lead_acc_ratio) * accel, p_max / across)
     lead_jerk = jerk_max / across if jerk_max > 0 else 0.0
     c = depth / g
     lp = lambda T, smooth=False: _optimal_lp(T, length, accel, speed, lead_acc, lead_jerk, c,  # noqa: E731
@@ -501,23 +620,27 @@ class Shaper:
     frame: np.ndarray  # (3, 3) columns n, b, e_z
     depth: float  # [m] pendulum depth across the plane
     gains: object  # ImprovedGains (the governor's budgets)
+    lead_acc_max: float | None = None  # [m/s^2] the suspension points' bound across the plane (None: MPC_ACC_HOR)
 
     @classmethod
     def for_scenario(cls, sc: Scenario, spec: ReferenceSpec | None = None, px4: PX4Params | None = None) -> "Shaper":
         from slungload.control.improved import formation_frame
         from slungload.model.geometry import trim_for
 
-        frame, depth = formation_frame(trim_for(sc))
-        return cls(spec=spec or sc.reference, px4=px4 or sc.px4, h=float(sc.sim.controller_dt),
-                   frame=frame, depth=depth, gains=sc.sdc)
+        trim = trim_for(sc)
+        frame, depth = formation_frame(trim)
+        spec, px4 = spec or sc.reference, px4 or sc.px4
+        return cls(spec=spec, px4=px4, h=float(sc.sim.controller_dt), frame=frame, depth=depth, gains=sc.sdc,
+                   lead_acc_max=lead_acc_bound(sc, spec, px4, trim, frame[:, 0]))
 
     def plan(self, p0, p1) -> SegmentPlan:
         """The plan of p0 -> p1: kind 'swing-optimal' (LP), otherwise 'swing-limited'."""
         if self.spec.kind == "swing-optimal":
             return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
-                                   self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max)
+                                   self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max,
+                                   lead_acc_max=self.lead_acc_max)
         return plan_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
-                            self.spec.pendulum_lead, self.spec.lead_acc_ratio)
+                            self.spec.pendulum_lead, self.spec.lead_acc_ratio, lead_acc_max=self.lead_acc_max)
 
     def tabulate(self, p0, p1) -> tuple[float, np.ndarray]:
         if self.spec.kind in ("swing-limited", "swing-optimal"):

@@ -530,6 +530,7 @@ class LinkParams:
 # reference.kind and reference.base (the one list: the CLI's --reference choices are these)
 REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal")
 REFERENCE_BASES = ("step", "quintic", "px4")
+LEAD_ACC_MAX_WORDS = ("MPC_ACC_HOR", "authority")  # reference.lead_acc_max's named bounds
 
 
 @dataclass(frozen=True)
@@ -561,6 +562,10 @@ class ReferenceSpec:
     lead_acc_ratio: float = 1.0  # 'swing-limited': q, the lead may add q g tan(zeta_max) to the suspension points' acceleration [-]
     jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane [m/s^3] (0: none)
     preview: float = 0.0  # swing planners: the feed-forward a read this far ahead of r, v [s] (0: none)
+    # swing planners: bound on the suspension points' acceleration across the cable plane: a number
+    # [m/s^2], "MPC_ACC_HOR" (PX4's trajectory-generator limit, the default) or "authority" (the
+    # vehicles' own tilt/thrust authority with their load share, halved: control/shaping.py)
+    lead_acc_max: Any = "MPC_ACC_HOR"
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -576,6 +581,12 @@ class ReferenceSpec:
         _num(self, "lead_acc_ratio", positive=True, hi=100.0)
         _num(self, "jerk_max", nonneg=True, hi=1000.0)
         _num(self, "preview", nonneg=True, hi=2.0)
+        if isinstance(self.lead_acc_max, str):
+            if self.lead_acc_max not in LEAD_ACC_MAX_WORDS:
+                raise ScenarioError("lead_acc_max", self.lead_acc_max,
+                                    f"expected a number [m/s^2] or one of {', '.join(LEAD_ACC_MAX_WORDS)}")
+        else:
+            _num(self, "lead_acc_max", positive=True, hi=100.0)
         if not isinstance(self.pendulum_lead, (bool, np.bool_)):
             raise ScenarioError("reference.pendulum_lead", self.pendulum_lead, "expected true or false")
         _num(self, "t_start", nonneg=True)

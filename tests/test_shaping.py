@@ -414,3 +414,15 @@ def test_authority_refused_when_the_trim_tilt_leaves_none():
                                  "px4.MPC_TILTMAX_AIR": 10.0})  # the trim thrust is tilted 13.5°
     with pytest.raises(ScenarioError, match="reference.lead_acc_max.*authority"):
         Shaper.for_scenario(sc)
+
+
+def test_frontier_point_at_the_authority_bound_names_its_key():
+    from slungload.report import frontier as FR
+
+    value = (1.85, 30.0, 0.0, "authority")
+    assert value in FR.SWEEP["swing-optimal"] and value in FR.REPRODUCE_SWEEP["swing-optimal"]
+    over = FR.overrides_for("swing-optimal", value, "sdc")
+    assert over["reference.lead_acc_max"] == "authority" and over["reference.pendulum_lead"] is False
+    assert "reference.lead_acc_max" not in FR.overrides_for("swing-optimal", (1.85, 8.0, 0.0), "ctc")
+    assert "lead_acc_max=authority" in FR.reference_label("swing-optimal", value)
+    load_scenario("tc1", **over)  # a valid scenario

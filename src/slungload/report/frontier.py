@@ -61,12 +61,16 @@ SWEEP = {
     # pendulum at the bound; larger q is faster and sharper (control/shaping.py)
     "swing-limited": tuple((z, q) for q in (1.0, 3.0, 8.0) for z in (1.25, 1.5, 1.75, 1.9, 2.0, 2.5)),
     # (ζ_plan [deg], q, τ = reference.preview [s]): the LP plan, its feed-forward read τ ahead
-    "swing-optimal": tuple((z, q, tau) for tau in (0.0, 0.15) for q in (3.0, 8.0) for z in (1.75, 1.85, 2.0)),
+    "swing-optimal": tuple((z, q, tau) for tau in (0.0, 0.15) for q in (3.0, 8.0) for z in (1.75, 1.85, 2.0))
+    # (ζ_plan, q, τ, reference.lead_acc_max): the suspension points held to the vehicles' own
+    # authority instead of MPC_ACC_HOR (control/shaping.py), the CTC's bests on it (targeted
+    # runs) and the SDC's with its preview and J_p = 4 m/s^3 (here only q 8 with J_p 0)
+    + ((1.8, 30.0, 0.0, "authority"), (1.85, 30.0, 0.0, "authority"), (1.9, 30.0, 0.0, "authority")),
     "sdc-governor": (0.0,),  # the default budgets (one point)
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
                "sdc-governor": ()}
-# `slungload reproduce`'s reduced grid (10 runs per controller and case instead of 43): points of
+# `slungload reproduce`'s reduced grid (11 runs per controller and case instead of 46): points of
 # every family on the full sweep's fronts of TC1 and TC2, and each controller's best at 2° there
 # (VC 1.5° q 8, CTC 1.75° q 8, SDC 1.75° q 3); the full sweep stays `slungload frontier`'s
 REPRODUCE_SWEEP = {
@@ -74,8 +78,8 @@ REPRODUCE_SWEEP = {
     "px4": (0.7,),
     "swing-limited": ((1.5, 3.0), (1.75, 3.0), (2.0, 3.0), (1.5, 8.0), (1.75, 8.0)),
     # the targeted runs' bests on the time-optimal plan (docs/improved-controller.md): CTC 1.85° q 8,
-    # SDC 1.75° q 3 with its 0.15 s preview
-    "swing-optimal": ((1.85, 8.0, 0.0), (1.75, 3.0, 0.15)),
+    # SDC 1.75° q 3 with its 0.15 s preview; the CTC's best at the vehicles' authority (1.85° q 30)
+    "swing-optimal": ((1.85, 8.0, 0.0), (1.75, 3.0, 0.15), (1.85, 30.0, 0.0, "authority")),
     "sdc-governor": (),
 }
 REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
@@ -111,7 +115,8 @@ def reference_label(family: str, value: float) -> str:
     if family == "swing-limited":
         return f"swing-limited {value[0]:g} deg q={value[1]:g}"
     if family == "swing-optimal":
-        return f"swing-optimal {value[0]:g} deg q={value[1]:g} preview={value[2]:g} s"
+        lead = f" lead_acc_max={value[3]}" if len(value) > 3 else ""
+        return f"swing-optimal {value[0]:g} deg q={value[1]:g} preview={value[2]:g} s{lead}"
     return "sdc-governor (step)"
 
 
@@ -130,6 +135,8 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     if family == "swing-optimal":
         over = {"reference.kind": "swing-optimal", "reference.zeta_max_deg": float(value[0]),
                 "reference.lead_acc_ratio": float(value[1]), "reference.preview": float(value[2])}
+        if len(value) > 3:  # the suspension points' bound (default MPC_ACC_HOR)
+            over["reference.lead_acc_max"] = value[3]
         if controller == "sdc":
             over["reference.pendulum_lead"] = False
         return over
@@ -149,7 +156,8 @@ def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS, 
         for family, values in sweep.items():
             for value in values:
                 over = overrides_for(family, value, ctrl)
-                v = "-".join(f"{x:g}" for x in value) if isinstance(value, tuple) else f"{value:g}"
+                v = "-".join(x if isinstance(x, str) else f"{x:g}" for x in value) \
+                    if isinstance(value, tuple) else f"{value:g}"
                 tag = f"{family}-{v}".replace(".", "p")
                 out.append((family, value, RunPlan(scenario, ctrl, "step", "hifi", t_final,
                                                    tuple(sorted(over.items())), tag)))

@@ -38,7 +38,8 @@ def test_builtin_controllers_are_registered_with_their_parameters():
     assert registry.names()[:3] == ("ctc", "vc", "sdc")
     assert registry.entry("ctc").params is CTCGains and registry.entry("ctc").section == "gains"
     assert registry.entry("sdc").params is ImprovedGains and registry.entry("sdc").section == "sdc"
-    assert registry.flying("pointmass") == ("ctc", "sdc")
+    assert registry.flying("pointmass") == ("ctc", "sdc", "ctc-cog")
+    assert registry.entry("ctc-cog").params is CTCGains and registry.entry("ctc-cog").vehicles == (2, 2)
     sc = load_scenario("tc1")
     for name in ("ctc", "sdc"):  # the scenario holds each controller's parameters in its section
         e = registry.entry(name)
@@ -46,7 +47,7 @@ def test_builtin_controllers_are_registered_with_their_parameters():
 
 
 def test_an_unknown_controller_is_refused_naming_the_known_ones():
-    with pytest.raises(ScenarioError, match=r"controller = 'nope': must be one of \['ctc', 'sdc', 'vc'\]"):
+    with pytest.raises(ScenarioError, match=r"controller = 'nope': must be one of \['ctc', 'ctc-cog', 'sdc', 'vc'\]"):
         load_scenario("tc1", controller="nope")
 
 

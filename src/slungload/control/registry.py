@@ -141,6 +141,12 @@ def _sdc(sc, *, trim, link):
     return SwingDampingController(sc, link=link)  # it predicts over the delay its views carry
 
 
+def _ctc_cog(sc, *, trim, link):
+    from slungload.control.ctc_cog import CoGPathCTC
+
+    return CoGPathCTC(sc)
+
+
 def _register_builtins() -> tuple[str, ...]:
     from slungload.scenario.gains import CTCGains, ImprovedGains
 
@@ -150,6 +156,8 @@ def _register_builtins() -> tuple[str, ...]:
              description="the paper's baseline: PX4 position set-points on the Lemma 1 slots")
     register("sdc", _sdc, plants=PLANTS, vehicles=(2, 8), params=ImprovedGains, section="sdc",
              description="swing-damping cooperative controller (not in the paper, docs/improved-controller.md)")
+    register("ctc-cog", _ctc_cog, plants=PLANTS, vehicles=(2, 2), params=CTCGains, section="gains",
+             description="the CTC with its slow loop on the plan's CoG path (not in the paper, control/ctc_cog.py)")
     return tuple(_REGISTRY)
 
 

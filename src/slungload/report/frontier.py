@@ -12,7 +12,9 @@ For each controller (VC, CTC, SDC) and each reference family
 - ``swing-optimal``: the time-optimal plan under the same bounds (a linear programme,
   control/shaping.py) over ζ_plan, q and the feed-forward preview τ (``reference.preview``: the
   reference's acceleration read τ ahead, for the flight stack's lag; every controller flies the
-  same previewed reference, so it is the reference's merit, not a controller's);
+  same previewed reference, so it is the reference's merit, not a controller's), and three
+  points with the suspension points held to the vehicles' authority instead of MPC_ACC_HOR
+  (``reference.lead_acc_max = "authority"``, q 30);
 - ``sdc-governor``: the SDC's own governed step (one point: the default budgets), the reference
   the old "SDC vs VC" headline gave the SDC alone,
 

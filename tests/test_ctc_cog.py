@@ -94,3 +94,38 @@ def test_flown_on_the_point_mass_it_overshoots_the_plan_less_than_the_ctc():
     z_cog = compute_indicators(res)["zeta_max"]
     assert z_cog < z_ctc
     assert z_cog <= 2.0 * 1.035
+
+
+def test_the_ctcs_overshoot_is_its_linear_closed_loops():
+    """The cause of the paper CTC's overshoot of a swing plan: the design model's closed loop
+    linearised about the trim (analysis.closed_loop), driven by the plan's r_r, v_r (input
+    matrices by translation invariance: shifting r_r is shifting every position back, shifting
+    v_r every velocity, the kinematic rows aside), predicts the nonlinear point-mass flight's
+    peak swing (no drag) to a fraction of the overshoot itself."""
+    from scipy.signal import StateSpace, lsim
+
+    from slungload.analysis.closed_loop import closed_loop, closed_loop_jacobian
+    from slungload.control.shaping import Shaper
+
+    over = {"model": "pointmass", "drag": False, "reference.kind": "swing-limited", "reference.zeta_max_deg": 2.0,
+            "reference.lead_acc_ratio": 3.0, "sim.t_final": 22.0}
+    sc = load_scenario("tc1", **over)
+    flown = compute_indicators(run(sc))["zeta_max"]
+    A = closed_loop_jacobian(closed_loop(sc))
+    pos, vel = np.zeros((18, 3)), np.zeros((18, 3))
+    for s in (0, 6, 12):
+        pos[s:s + 3], vel[s + 3:s + 6] = np.eye(3), np.eye(3)
+    b_v = -A @ vel
+    for s in (0, 6, 12):
+        b_v[s:s + 3] = 0.0
+    B = np.column_stack([(-A @ pos)[:, 0], b_v[:, 0]])
+    sh = Shaper.for_scenario(sc)
+    plan = sh.plan(np.zeros(3), np.array([15.0, 0.0, 0.0]))
+    t = np.arange(0.0, plan.duration + 5.0, 0.01)
+    r, v, _ = plan.reference(t)
+    C = np.zeros((1, 18))
+    C[0, 0], C[0, 6], C[0, 12] = 0.5, 0.5, -1.0  # the vehicles' mean minus the load, along n = north
+    _, y, _ = lsim(StateSpace(A, B, C, np.zeros((1, 2))), np.column_stack([r[:, 0], v[:, 0]]), t)
+    predicted = math.degrees(math.atan(np.max(np.abs(y)) / sh.depth))
+    assert flown > 2.0 * 1.03  # the overshoot being explained
+    assert predicted == pytest.approx(flown, abs=0.1 * (flown - 2.0))

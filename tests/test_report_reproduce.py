@@ -1,6 +1,7 @@
 """A reduced-length reproduction (point-mass plant, seconds-long runs) end to end."""
 from __future__ import annotations
 
+import base64
 import io
 from pathlib import Path
 import re
@@ -11,6 +12,7 @@ import pandas as pd
 import pytest
 
 from slungload.cli import main
+from slungload.report import runplots as RP
 from slungload.report.paper_values import PAPER_TABLES, TABLE_INDICATORS
 from slungload.report.reproduce import parse_references, plan_runs, reproduce
 from slungload.report.runs import FAILED, OK, SERIES_RATE_HZ, SKIPPED
@@ -135,10 +137,38 @@ def test_html_is_self_contained_with_every_table_and_figure(quick):
     for t in report.tables:
         assert f'id="table{t.paper.number}-{t.reference}"' in text
     imgs = re.findall(r"<img [^>]*src=\"([^\"]+)\"", text)
-    assert len(imgs) == len(report.figures)
+    assert len(imgs) == len(report.figures) + len(RP.PLOTS) * len(_plotted(report))  # + each run's set
     assert all(src.startswith("data:image/png;base64,") for src in imgs)
     for r in report.records:
         assert r.name in text
+
+
+def _plotted(report):
+    """The runs whose plot set report.html shows: the quintic reference's VC, CTC and SDC runs that flew."""
+    return [r for r in report.records if r.plan.reference == "quintic" and r.plan.variant in ("vc", "ctc", "sdc")
+            and r.result is not None]
+
+
+def test_each_run_has_its_plot_set_inline_and_named(quick):
+    _, report, _ = quick
+    text = report.html.read_text(encoding="utf-8")
+    nav, body = text.index('href="#runplots"'), text.index('<h2 id="runplots"')
+    section = text[body:text.index("<h2 ", body + 1)]
+    assert nav < body and text.index('<h2 id="figures"') < body
+    runs = re.findall(r'<details class=run id="runplots-([^"]+)"><summary><code>([^<]+)</code>', section)
+    assert [a for a, _ in runs] == [b for _, b in runs] == [r.name for r in _plotted(report)]
+    for r in _plotted(report):
+        block = section[section.index(f'id="runplots-{r.name}"'):]
+        block = block[:block.index("</details>")]
+        alts = re.findall(r'<img alt="([^"]+)" src="data:image/png;base64,([^"]+)"', block)
+        assert [a for a, _ in alts] == [f"{r.name} {n}" for n in RP.PLOTS]  # the set slungload plot draws
+        png = base64.b64decode(alts[0][1])
+        assert png[:8] == PNG_SIGNATURE and png[25] == 3  # IHDR colour type 3: the compact palette
+        width = struct.unpack(">I", png[16:20])[0]
+        assert abs(width - 9.0 * RP.COMPACT["scale"] * RP.COMPACT["dpi"]) <= 2  # swing: 9 in wide, scaled
+    for r in report.records:  # the point mass cannot fly the VC: said, with nothing to draw
+        if r.plan.reference == "quintic" and r.plan.variant == "vc":
+            assert f"<code>{r.name}</code>: not run: not available on this plant" in section
 
 
 def test_progress_lines_count_runs(quick):
@@ -177,6 +207,11 @@ def test_failed_and_raising_runs_are_reported_and_do_not_stop_the_others(tmp_pat
     for name in ("tc1-ctc-step", "tc1-ctc-1.2kz-step"):
         assert name in html
     assert "FAILED runs (4)" in report.summary_text()
+    plots = html[html.index('<h2 id="runplots"'):]  # each run's own set (reference 'step', the one flown)
+    for name in ("tc1-ctc-step", "tc2-ctc-step"):  # labelled with the end reason and time, as in the figures
+        r = by_name[name]
+        assert (f'<summary><code>{name}</code>: <span class=bad>FAILED ({r.end_reason}) at t = {r.t_end:.2f} s'
+                in plots)
     # figures are still drawn from the part that ran
     assert all(p.stat().st_size > 0 for p in report.figures.values())
 

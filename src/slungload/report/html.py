@@ -37,6 +37,8 @@ figcaption { font-size: 0.9em; color: #444; }
 nav a { margin-right: 1em; white-space: nowrap; } code { background: #f4f4f4; padding: 0 0.2em; }
 details > summary { cursor: pointer; color: #555; }
 .scroll { overflow-x: auto; }
+.runset { display: grid; grid-template-columns: repeat(auto-fill, minmax(520px, 1fr)); gap: 0 0.8em; }
+.runset figure { margin: 0.4em 0; } details.run { margin: 0.3em 0; } details.run[open] { margin-bottom: 1.2em; }
 """
 
 
@@ -45,8 +47,12 @@ def _e(x) -> str:
 
 
 def _img(path: Path, alt: str) -> str:
-    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
+    return img_data(Path(path).read_bytes(), alt)
+
+
+def img_data(png: bytes, alt: str) -> str:
+    """An <img> carrying the PNG ``png`` inline (base64): the page needs no other file."""
+    return f'<img alt="{_e(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">'
 
 
 def comparison_table_html(t: ComparisonTable) -> str:
@@ -165,12 +171,14 @@ SECTION_ORDER = (
     "findings",  # summary of findings (report/findings.py)
     "tables", "headline", "readings", "ladder", "runs", "checkpoints", "combined", "selfcheck",  # tables
     "figures",  # Figures 4-8 and the cable tensions
+    "runplots",  # each run's own plot set (slungload plot), collapsed per run
     "beyond", "frontier", "disturbance", "teams", "estimator", "formation",  # beyond the paper
     "settings",  # raw settings, collapsed
 )
 NAV_LABELS = {"findings": "summary of findings", "runs": "runs", "checkpoints": "Section 3.3", "tables": "Tables 2, 3, 5",
               "headline": "headline claim", "readings": "readings", "ladder": "ladder", "combined": "combined summary",
-              "selfcheck": "paper self-check", "figures": "figures", "beyond": "SDC", "frontier": "frontier", "disturbance": "gusts",
+              "selfcheck": "paper self-check", "figures": "figures", "runplots": "each run",
+              "beyond": "SDC", "frontier": "frontier", "disturbance": "gusts",
               "teams": "teams", "estimator": "estimator", "formation": "3-D", "settings": "settings"}
 
 

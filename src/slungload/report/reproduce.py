@@ -567,6 +567,48 @@ def _viewers_html(report: ReproductionReport) -> str:
             "<code>slungload animate RUN --out run.html</code> (or <code>.mp4</code>).</p>" + "".join(parts))
 
 
+RUNPLOT_VARIANTS = ("vc", "ctc", "sdc")  # each run's plot set in report.html: the paper's two laws and the SDC
+
+
+def _runplots_html(report: ReproductionReport) -> str:
+    """The VC's, the CTC's and the SDC's runs of each test case with the quintic reference (or
+    the first one flown; the K_z-scaled CTC runs are in Fig. 4): the plot set of
+    ``slungload plot`` (report/runplots.py, the same figures), inlined at ``runplots.COMPACT``,
+    one collapsed block per run; a run that failed says so in its summary and in every title."""
+    from html import escape
+
+    from slungload.report.html import img_data
+    from slungload.report.runplots import COMPACT, PLOT_TITLES, run_pngs
+
+    refs = report.settings["references"]
+    ref = "quintic" if "quintic" in refs else refs[0]
+    parts = []
+    for rec in (r for r in report.records if r.plan.reference == ref and r.plan.variant in RUNPLOT_VARIANTS):
+        name, said = escape(rec.name), escape(rec.statement().removeprefix(f"{rec.name}: "))
+        if rec.result is None or len(rec.result.t) < 2:
+            parts.append(f"<p class=\"statement{' failed' if rec.failed else ''}\"><code>{name}</code>: {said} "
+                         f"(no plots: nothing was recorded).</p>")
+            continue
+        try:
+            pngs = run_pngs(rec.result, **COMPACT)
+        except Exception as exc:  # a plot set that cannot be drawn costs that run's plots, not the report
+            parts.append(f"<p class=bad>{name}: plots failed: {escape(type(exc).__name__)}: {escape(str(exc))}</p>")
+            continue
+        figs = "".join(f"<figure>{img_data(png, f'{rec.name} {plot}')}<figcaption><code>{name}</code>: "
+                       f"{escape(PLOT_TITLES.get(plot, plot))}</figcaption></figure>" for plot, png in pngs.items())
+        said = f"<span class=bad>{said}</span>" if rec.failed else said  # 'FAILED (crashed) at t = ...: why'
+        parts.append(f"<details class=run id=\"runplots-{name}\"><summary><code>{name}</code>: {said}</summary>"
+                     f"<div class=runset>{figs}</div></details>")
+    intro = (f"The VC's, the CTC's and the SDC's run of each test case with reference '{escape(ref)}', one by one "
+             "(the CTC at 0.8 and 1.2 K_z: Fig. 4): the plot set <code>slungload plot</code> "
+             "draws (the same code), from the run's samples at the recorded rate. Open a run to see its swing angle "
+             "and rate, cable tensions, thrust and rotor speeds, attitudes, position errors and ground track. "
+             f"Drawn small here ({COMPACT['dpi']} dpi, a {COMPACT['colors']}-colour palette) to keep the page light; "
+             "<code>slungload plot series/RUN.parquet</code> draws them full size from the stored series "
+             f"({SERIES_RATE_HZ:g} Hz unless <code>--all-series</code>).")
+    return f"<p>{intro}</p>" + "".join(parts)
+
+
 def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: dict, *,
                  html: bool = True, ladder_records: Sequence[RunRecord] | None = None,
                  readings_records: Sequence[RunRecord] | None = None,
@@ -669,6 +711,8 @@ def build_report(records: Sequence[RunRecord], out_dir: str | Path, settings: di
     _write(out / "summary.md", "# slungload reproduction\n\n" + findings_markdown(report) + "\n"
            + "\n".join(run_lines) + "\n" + T.summary_markdown(report.tables), files)
     if html:  # the sections' order in report.html is html.SECTION_ORDER
+        report.extra_sections.append(("runplots", "Each run, one by one: the plot set of slungload plot",
+                                      _runplots_html(report)))
         report.extra_sections.append(("formation", "The formation in 3-D (interactive)", _viewers_html(report)))
         report.html = write_report(report, out / "report.html")
     return report

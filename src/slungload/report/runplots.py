@@ -17,7 +17,8 @@ marked as inferred.
 - ``position_error``: δ_i = P_r + d̄_i - r_i per vehicle and ρ = P_r - r of the CoG [m], NED
 - ``ground_track``: north against east of the vehicles, the load and P_r [m]
 
-:func:`plot_run` writes them as PNG. A failed or early-ended run is labelled in every title
+:func:`plot_run` writes them as PNG (:func:`run_pngs`, :func:`figure_png`: the same figures at a
+chosen dpi, size and palette; report.html inlines each run's set at :data:`COMPACT`). A failed or early-ended run is labelled in every title
 and an × marks where each curve stops. In a failed run, a signal whose final moments dwarf
 the rest (a crash spike) gets axes from robust percentiles of the samples before them, with
 the samples outside shaded and their range written in the panel (:func:`robust_limits`); a
@@ -25,6 +26,7 @@ run that flew to its end keeps every sample in view.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
@@ -41,6 +43,9 @@ from slungload.metrics.indicators import RAD2DEG, swing_angle, swing_rate
 from slungload.sim.result import EndReason
 
 DPI = 120
+# report.html's set of each run (figure_png): 9 in x 0.75 at 90 dpi = 608 px, two to a row at
+# their own pixel size; a 256-colour palette. About 25 kB a figure instead of 130 kB.
+COMPACT = {"dpi": 90, "scale": 0.75, "colors": 256}
 VEHICLE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 RUN_SUFFIXES = (".parquet", ".pq", ".csv")
 FAILED_REASONS = frozenset({r.value for r in EndReason if r.failed} | {"error"})
@@ -911,6 +916,9 @@ PLOTS = {
     "ground_track": ground_track_plot,
 }
 EXTRA_PLOTS = {"estimate": estimate_plot}  # drawn by default only for runs that carry an on-board estimate
+PLOT_TITLES = {"swing": "swing angle ζ and rate ζ̇", "tension": "cable tensions", "thrust": "thrust and rotor speeds",
+               "attitude": "roll, pitch, yaw", "position_error": "position errors δ_i and ρ",
+               "ground_track": "ground track", "estimate": "on-board load estimate against the truth"}
 
 
 def run_figures(run, which=None) -> dict[str, Figure]:
@@ -920,16 +928,56 @@ def run_figures(run, which=None) -> dict[str, Figure]:
     return {name: {**PLOTS, **EXTRA_PLOTS}[name](run) for name in names}
 
 
-def plot_run(run, out_dir: str | Path, prefix: str | None = None, which=None) -> list[Path]:
-    """Write :func:`run_figures` as ``<out_dir>/<prefix>_<name>.png`` and return the paths."""
+def figure_png(fig: Figure, *, dpi: float = DPI, scale: float = 1.0, colors: int | None = None) -> bytes:
+    """``fig`` as PNG bytes: at ``dpi``, its size times ``scale`` (the layout is constrained,
+    so it is laid out again at the new size; fonts keep their point size, so a smaller
+    ``scale`` gives the text more of the picture), and with ``colors`` set, reduced to a
+    palette of that many colours (octree, no dithering: a line plot's few colours survive,
+    the file is about a third). The defaults are what ``slungload plot`` writes."""
+    w, h = fig.get_size_inches()
+    buf = io.BytesIO()
+    try:
+        if scale != 1.0:
+            fig.set_size_inches(w * scale, h * scale)
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": "slungload"})
+    finally:
+        fig.set_size_inches(w, h)
+    if colors is None:
+        return buf.getvalue()
+    from PIL import Image  # matplotlib's own PNG writer (a dependency of matplotlib and imageio)
+
+    img = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
+    img = img.quantize(colors=int(colors), method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    img.save(out, format="PNG", optimize=True, pnginfo=_png_info())
+    return out.getvalue()
+
+
+def _png_info():
+    from PIL.PngImagePlugin import PngInfo
+
+    info = PngInfo()
+    info.add_text("Software", "slungload")
+    return info
+
+
+def run_pngs(run, which=None, *, dpi: float = DPI, scale: float = 1.0, colors: int | None = None) -> dict[str, bytes]:
+    """:func:`run_figures` as PNG bytes (:func:`figure_png`): name -> bytes. ``slungload plot``
+    writes them at the defaults; report.html inlines them at :data:`COMPACT`."""
+    return {name: figure_png(fig, dpi=dpi, scale=scale, colors=colors) for name, fig in run_figures(run, which).items()}
+
+
+def plot_run(run, out_dir: str | Path, prefix: str | None = None, which=None, **png) -> list[Path]:
+    """Write :func:`run_pngs` as ``<out_dir>/<prefix>_<name>.png`` and return the paths;
+    ``png``: :func:`figure_png`'s ``dpi``, ``scale``, ``colors``."""
     run = as_run(run)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     prefix = prefix or run.meta.name
     paths = []
-    for name, fig in run_figures(run, which).items():
+    for name, data in run_pngs(run, which, **png).items():
         p = out / f"{prefix}_{name}.png"
         with atomic_path(p) as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": "slungload"})
+            tmp.write_bytes(data)
         paths.append(p)
     return paths

@@ -167,6 +167,20 @@ def test_every_axis_has_units_and_a_failed_run_is_labelled_and_clipped(short_run
     assert any("axis clipped" in t.get_text() for t in sw.texts)
 
 
+def test_a_failure_message_never_pushes_the_end_reason_out_of_a_compact_figure(short_run):
+    """Regression: a solver's long message (|r| and the whole state vector) made the status
+    line of the title wider than the figure, cutting 'FAILED (...) at t = ...' off both sides."""
+    msg = "alpha solve (38) did not converge: |r| = 4.154e+34 N after 50 iterations at x = " + "[ 0.0000e+00" * 20
+    run = RP.as_run(short_run.to_dataframe(), RP.RunMeta(name="x", scenario="tc1", end_reason="solver_failed",
+                                                         message=msg, t_final=60.0, source="json"))
+    fig = RP.ground_track_plot(run)  # the narrowest figure of the set
+    lines = fig._suptitle.get_text().splitlines()
+    assert lines[2].startswith("FAILED (solver_failed) at t = 2.00 s of 60 s") and lines[-1].endswith("…")
+    fig.canvas.draw()
+    text_in = fig._suptitle.get_window_extent().width / fig.dpi  # fonts keep their size at any scale
+    assert text_in <= RP.COMPACT["scale"] * fig.get_size_inches()[0]
+
+
 # --------------------------------------------------------------------------- geometry
 def test_quaternion_rotation_agrees_with_scipy():
     from scipy.spatial.transform import Rotation

@@ -13,7 +13,8 @@ turbulence table (report/disturbance.py, 12 runs).
 
 Output folder::
 
-    report.html              everything below, self-contained (figures inline)
+    report.html              everything below, self-contained (figures inline), and the plot set of
+                             ``slungload plot`` for the VC's, CTC's and SDC's runs (quintic), small
     summary.md, summary.csv  combined summary: every table cell for every reference kind
     runs.csv                 one line per run: status, end reason, indicators
     settings.json            what was flown

@@ -30,6 +30,7 @@ import io
 import json
 import math
 import re
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,7 @@ DPI = 120
 # report.html's set of each run (figure_png): 9 in x 0.75 at 90 dpi = 608 px, two to a row at
 # their own pixel size; a 256-colour palette. About 25 kB a figure instead of 130 kB.
 COMPACT = {"dpi": 90, "scale": 0.75, "colors": 256}
+TITLE_CHARS = 68  # a title line at 10 pt fits the 7.5 in ground track at COMPACT's scale (5.6 in)
 VEHICLE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 RUN_SUFFIXES = (".parquet", ".pq", ".csv")
 FAILED_REASONS = frozenset({r.value for r in EndReason if r.failed} | {"error"})
@@ -635,8 +637,13 @@ def _new_figure(nrows: int, ncols: int = 1, size=(9.0, 6.5), sharex: bool = True
 
 
 def _title(fig, run: RunData, what: str) -> None:
+    """What the figure shows, the run's label and how it ended, wrapped to the narrowest figure
+    drawn (ground track at COMPACT size): a failure's long message never pushes 'FAILED (why) at
+    t = ...' out of the picture; the message is cut after three lines."""
     fail = run.status != "ok"
-    fig.suptitle(f"{what}\n{run.label()}\n{run.status_line()}", fontsize=10,
+    lines = [*textwrap.wrap(what, TITLE_CHARS), *textwrap.wrap(run.label(), TITLE_CHARS),
+             *textwrap.wrap(run.status_line(), TITLE_CHARS, max_lines=3, placeholder=" …")]
+    fig.suptitle("\n".join(lines), fontsize=10,
                  color="tab:red" if run.status == "failed" else ("darkorange" if fail else "black"))
 
 

@@ -18,11 +18,12 @@ marked as inferred.
 - ``ground_track``: north against east of the vehicles, the load and P_r [m]
 
 :func:`plot_run` writes them as PNG (:func:`run_pngs`, :func:`figure_png`: the same figures at a
-chosen dpi, size and palette; report.html inlines each run's set at :data:`COMPACT`). A failed or early-ended run is labelled in every title
-and an × marks where each curve stops. In a failed run, a signal whose final moments dwarf
-the rest (a crash spike) gets axes from robust percentiles of the samples before them, with
-the samples outside shaded and their range written in the panel (:func:`robust_limits`); a
-run that flew to its end keeps every sample in view.
+chosen dpi, size and palette; report.html inlines each run's set at :data:`COMPACT`). A
+failed or early-ended run is labelled in every title and an × marks where each curve stops.
+In a failed run, a signal whose final moments dwarf the rest (a crash spike) gets axes from
+robust percentiles of the samples before them, with the samples outside shaded and their
+range written in the panel (:func:`robust_limits`); a run that flew to its end keeps every
+sample in view.
 """
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ from slungload.sim.result import EndReason
 
 DPI = 120
 # report.html's set of each run (figure_png): 9 in x 0.75 at 90 dpi = 608 px, two to a row at
-# their own pixel size; a 256-colour palette. About 25 kB a figure instead of 130 kB.
+# their own pixel size; a 256-colour palette. 13-45 kB a figure instead of 80-240 kB (hi-fi, full length).
 COMPACT = {"dpi": 90, "scale": 0.75, "colors": 256}
 TITLE_CHARS = 68  # a title line at 10 pt fits the 7.5 in ground track at COMPACT's scale (5.6 in)
 VEHICLE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
@@ -941,6 +942,11 @@ def figure_png(fig: Figure, *, dpi: float = DPI, scale: float = 1.0, colors: int
     ``scale`` gives the text more of the picture), and with ``colors`` set, reduced to a
     palette of that many colours (octree, no dithering: a line plot's few colours survive,
     the file is about a third). The defaults are what ``slungload plot`` writes."""
+    for name, value, ok in (("dpi", dpi, dpi > 0), ("scale", scale, scale > 0),
+                            ("colors", colors, colors is None or 2 <= colors <= 256)):
+        if not ok:
+            raise ValueError(f"figure_png: {name} = {value!r}: expected "
+                             + ("2 to 256 (a PNG palette)" if name == "colors" else "a positive number"))
     w, h = fig.get_size_inches()
     buf = io.BytesIO()
     try:
@@ -951,7 +957,7 @@ def figure_png(fig: Figure, *, dpi: float = DPI, scale: float = 1.0, colors: int
         fig.set_size_inches(w, h)
     if colors is None:
         return buf.getvalue()
-    from PIL import Image  # matplotlib's own PNG writer (a dependency of matplotlib and imageio)
+    from PIL import Image  # Pillow: matplotlib writes its PNGs with it (a dependency of matplotlib and imageio)
 
     img = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
     img = img.quantize(colors=int(colors), method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)

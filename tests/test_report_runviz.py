@@ -130,6 +130,18 @@ def test_robust_limits_skip_a_crash_spike_but_keep_a_real_peak():
     assert not clipped and hi >= 1e4
 
 
+def test_a_flat_signal_keeps_a_readable_span():
+    # a constant tension with rounding noise: the limits span 0.2 % of its size, not the noise
+    y = 566.1050882655 + 1e-10 * np.sin(np.linspace(0.0, 6.0, 601))
+    (lo, hi), clipped = RP.robust_limits(y)
+    assert not clipped and lo < y.min() and hi > y.max()
+    assert hi - lo == pytest.approx(2e-3 * 566.1050882655 * 1.16, rel=1e-6)
+    (lo, hi), _ = RP.robust_limits(np.zeros(10))
+    assert lo < 0 < hi and hi - lo == pytest.approx(0.1 * 1.16)
+    y = np.linspace(500.0, 600.0, 101)  # a signal that varies keeps its own range
+    assert RP.robust_limits(y)[0] == pytest.approx((500.0 - 8.0, 600.0 + 8.0))
+
+
 def test_a_run_that_flew_keeps_its_transients_in_view(short_run):
     df = short_run.to_dataframe()
     df.iloc[150:152, df.columns.get_loc("tension_1")] += 300.0  # a 10 ms jerk in a run that ended well

@@ -517,7 +517,13 @@ def robust_limits(values, lo_pct: float = 0.5, hi_pct: float = 99.5, factor: flo
         span = max(abs(p_hi), 1.0) * 0.1
     if clip and hi - lo > factor * span:
         return (p_lo - 0.25 * span, p_hi + 0.25 * span), True
-    full = hi - lo if hi > lo else max(abs(hi), 1.0) * 0.1
+    # a (nearly) flat signal keeps a span of 0.2 % of its size, so the ticks are not read at
+    # rounding level (566.1050882655 N on a constant tension)
+    floor = 2e-3 * max(abs(lo), abs(hi)) if max(abs(lo), abs(hi)) > 0 else 0.1
+    if hi - lo < floor:
+        mid = 0.5 * (lo + hi)
+        lo, hi = mid - 0.5 * floor, mid + 0.5 * floor
+    full = hi - lo
     return (lo - pad * full, hi + pad * full), False
 
 

@@ -82,7 +82,9 @@ _C_FRAME = 35  # F, row-major (9)
 _C_ACC, _C_VEL, _C_JERK = 44, 47, 50  # governor budgets along n, b, e_z (3 each)
 _C_GKP, _C_GKV = 53, 54  # governor gains [1/s]
 _C_NV = 55  # N
-_C_HEAD = 56  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
+_C_DOB = 56  # the disturbance observer's bandwidths λ along n, b, e_z [rad/s] (3); all 0: none (the SDC)
+_C_DOB_M, _C_DOB_ML = 59, 60  # m [kg] and m_l/N [kg]: the masses of a vehicle's share of the momentum
+_C_HEAD = 61  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
 _V_DBAR, _V_CBAR, _V_UBAR, _V_SIZE = 0, 3, 6, 9  # d̄_i (3), c̄_i (3), ū_i (3)
 
 
@@ -148,6 +150,7 @@ class SDCDesign:
     K_i: np.ndarray  # (3, 3) [1/s^3]
     consts: np.ndarray  # packed for the kernel
     swing: bool = True  # the formation has a swing direction n (see the module docstring)
+    dob: np.ndarray = None  # (3,) the disturbance observer's λ along n, b, e_z [rad/s]; zeros: none
 
     @property
     def n_vehicles(self) -> int:
@@ -155,8 +158,11 @@ class SDCDesign:
 
     @classmethod
     def from_scenario(cls, sc: Scenario, gains: ImprovedGains | None = None,
-                      kz_scale: float | None = None) -> "SDCDesign":
+                      kz_scale: float | None = None, dob=None) -> "SDCDesign":
+        """``dob``: the observer's bandwidths λ along (n, b, e_z) [rad/s] (``ObserverGains.bandwidth``);
+        None: no observer, the SDC."""
         g = gains if gains is not None else sc.sdc
+        lam = np.zeros(3) if dob is None else np.array(dob, dtype=float).reshape(3)
         s = sc.gains.kz_scale if kz_scale is None else float(kz_scale)
         trim = trim_for(sc)
         nv = sc.n_vehicles
@@ -182,14 +188,17 @@ class SDCDesign:
         c[_C_ACC:_C_ACC + 3], c[_C_VEL:_C_VEL + 3], c[_C_JERK:_C_JERK + 3] = g.acc_max, g.vel_max, g.jerk_max
         c[_C_GKP], c[_C_GKV] = g.gov_k_p, g.gov_k_v
         c[_C_NV] = nv
+        c[_C_DOB:_C_DOB + 3] = lam
+        c[_C_DOB_M], c[_C_DOB_ML] = m, ml / nv
         for i in range(nv):
             o = _vehicle(i)
             c[o + _V_DBAR:o + _V_DBAR + 3] = trim.d_bar[i]
             c[o + _V_CBAR:o + _V_CBAR + 3] = trim.c_bar[i]
             c[o + _V_UBAR:o + _V_UBAR + 3] = trim.u_bar[i]
         c.setflags(write=False)
+        lam.setflags(write=False)
         return cls(m=m, ml=ml, M=M, trim=trim, frame=F, h=h, gains=g, kz_scale=s,
-                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing)
+                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing, dob=lam)
 
 
 # --------------------------------------------------------------------------- governor
@@ -412,9 +421,45 @@ def sdc_force_reference(design: SDCDesign, i: int, r_i, v_i, r_l, v_l, ref_s, io
 
 
 @njit(cache=True, inline="always")
-def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c, u):
+def _observe_into(i, v_i, v_l, dt, c, obs, u):
+    """The disturbance observer of vehicle i: cancel its estimate in u[i], then advance it.
+
+    Vehicle i's share of the formation's momentum p_i = m v_i + (m_l/N) v_l changes as
+    ṗ_i = (u_i - ū_i) + w_i: its command's departure from the trim thrust plus w_i, the external
+    force on it and its share of the load's (the shares of the cable forces cancel, to first
+    order along the swing direction n, exactly in their sum over the vehicles). Per axis k of F
+    with bandwidth λ_k (the observer is off on an axis with λ_k = 0)::
+
+        ŵ = z + λ p,   ż = -λ (ŵ + Δu),   Δu = F^T (u_i - ū_i)   (u_i: the command after the cancellation)
+
+    so that dŵ/dt = λ (w - ŵ): the estimate follows w as λ/(s + λ), and a constant force is
+    estimated with an error falling by (1 - λ dt) per update (forward Euler). u_i -= F ŵ.
+    obs[i] = (z (3, in F), ŵ (3, NED): the force cancelled at this update [N]); obs[i, 0] NaN
+    before the first update, which starts z at -λ p (ŵ = 0: nothing is known yet).
+    """
+    f = _C_FRAME
+    ub = _C_HEAD + _V_SIZE * i + _V_UBAR
+    m, ml = c[_C_DOB_M], c[_C_DOB_ML]
+    p0, p1, p2 = _in_frame(c, m * v_i[0] + ml * v_l[0], m * v_i[1] + ml * v_l[1], m * v_i[2] + ml * v_l[2])
+    l0, l1, l2 = c[_C_DOB], c[_C_DOB + 1], c[_C_DOB + 2]
+    if math.isnan(obs[i, 0]):
+        obs[i, 0], obs[i, 1], obs[i, 2] = -l0 * p0, -l1 * p1, -l2 * p2
+    w0, w1, w2 = obs[i, 0] + l0 * p0, obs[i, 1] + l1 * p1, obs[i, 2] + l2 * p2  # ŵ in F
+    for k in range(3):
+        wk = w0 * c[f + 3 * k] + w1 * c[f + 3 * k + 1] + w2 * c[f + 3 * k + 2]  # (F ŵ)_k
+        u[i, k] -= wk
+        obs[i, 3 + k] = wk
+    d0, d1, d2 = _in_frame(c, u[i, 0] - c[ub], u[i, 1] - c[ub + 1], u[i, 2] - c[ub + 2])
+    obs[i, 0] -= dt * l0 * (w0 + d0)
+    obs[i, 1] -= dt * l1 * (w1 + d1)
+    obs[i, 2] -= dt * l2 * (w2 + d2)
+
+
+@njit(cache=True, inline="always")
+def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u):
     """:func:`sdc_step_kernel` writing u (N, 3) in place."""
     lim = c[_C_ILIM]
+    observe = c[_C_DOB] > 0.0 or c[_C_DOB + 1] > 0.0 or c[_C_DOB + 2] > 0.0
     for i in range(u.shape[0]):
         ri = (r_own[i, 0] + tau_own * v_own[i, 0], r_own[i, 1] + tau_own * v_own[i, 1],
               r_own[i, 2] + tau_own * v_own[i, 2])
@@ -426,6 +471,8 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_l
         ui, di = _sdc_force(i, ri, vi, rl, vl, ref_s, iota_i, c)
         d0, d1, d2 = di
         u[i, 0], u[i, 1], u[i, 2] = ui
+        if observe:  # sdc-dob: the SDC's u_i less the external force its observer estimates
+            _observe_into(i, vi, vl, dt, c, obs, u)
         nrm = 0.0
         for p in range(3):
             ki = _C_KI + 3 * p
@@ -439,15 +486,18 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_l
 
 
 @njit(cache=True)
-def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c):
-    """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) in place.
+def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c):
+    """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) and the
+    disturbance observers ``obs`` (N, 6) in place.
 
     Row i of r_own, v_own is vehicle i's own state and of r_load, v_load the load's state in
     vehicle i's view; each is predicted forward by its delay (tau_own, tau_load [s]) with its
-    velocity. The integral is forward Euler, clamped in norm to the integral limit.
+    velocity. The integral is forward Euler, clamped in norm to the integral limit. With the
+    observer on (consts of ``SDCDesign.from_scenario(..., dob=λ)``) its estimate is cancelled
+    (:func:`_observe_into`, from the views' own velocities, not predicted); off, ``obs`` is not read.
     """
     u = np.empty((r_own.shape[0], 3))
-    _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c, u)
+    _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u)
     return u
 
 
@@ -468,26 +518,26 @@ def _reference_into(state, ref, dt, out):
 
 
 @njit(cache=True, inline="always")
-def sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s):
+def sdc_update_into(gov, ref, dt, views, iota, obs, taus, c, u, ref_s):
     """:func:`sdc_update_kernel` without allocation: writes u (N, 3) [N] and the reference as
     the law uses it, (r_s, v_s, a_s, j_s, p_s) ref_s (15,), into the caller's arrays."""
     _reference_into(gov, ref, dt, ref_s)
-    _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, dt, taus[0], taus[1], c, u)
+    _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, obs, dt, taus[0], taus[1], c, u)
 
 
 @njit(cache=True)
-def sdc_update_kernel(gov, ref, dt, views, iota, taus, c):
+def sdc_update_kernel(gov, ref, dt, views, iota, obs, taus, c):
     """One 100 Hz update: the reference's jerk over the period, then every vehicle's u (N, 3) [N].
 
     ref (3, 3): the reference's r, v, a; views (4, N, 3): per vehicle view, its own r and v and
     the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` (10,)
     keeps the last a_r in gov[6:9] (the rest is unused since the governor became a reference
-    kind) and ``iota`` advance in place. Returns (u, ref_s). :func:`sdc_update_into` is the same update
-    into caller-provided arrays.
+    kind); it, ``iota`` and the observers ``obs`` (N, 6) advance in place. Returns (u, ref_s).
+    :func:`sdc_update_into` is the same update into caller-provided arrays.
     """
     u = np.empty((views.shape[1], 3))
     ref_s = np.empty(15)
-    sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s)
+    sdc_update_into(gov, ref, dt, views, iota, obs, taus, c, u, ref_s)
     return u, ref_s
 
 
@@ -508,12 +558,14 @@ class SwingDampingController:
         ``sensors.payload_source = "link"``, or 'uniform' mode), and in 'uniform' mode the own
         state too, are predicted forward by ``link.delay`` with their velocities
     kz_scale : float, optional  override ``scenario.gains.kz_scale``
+    dob : (3,) float, optional  the disturbance observer's bandwidths λ along (n, b, e_z) [rad/s]
+        (``controller = "sdc-dob"``: ``scenario.dob.bandwidth``, :func:`_observe_into`); None: none
     """
 
     def __init__(self, scenario: Scenario, gains: ImprovedGains | None = None,
-                 link: LinkParams | None = None, kz_scale: float | None = None):
+                 link: LinkParams | None = None, kz_scale: float | None = None, dob=None):
         self.scenario = scenario
-        self.design = SDCDesign.from_scenario(scenario, gains, kz_scale)
+        self.design = SDCDesign.from_scenario(scenario, gains, kz_scale, dob)
         link = scenario.link if link is None else link
         g = self.design.gains
         tau = float(link.delay) if g.predict else 0.0
@@ -524,9 +576,11 @@ class SwingDampingController:
         self.reset()
 
     def reset(self) -> None:
-        """Integrals to zero; the jerk estimate starts from the first reference sample."""
+        """Integrals to zero; the jerk estimate and the observers start from the first update."""
         nv = self.design.n_vehicles
         self.iota = np.zeros((nv, 3))  # integral terms [m/s^2]
+        self.obs = np.zeros((nv, 6))  # disturbance observers: z (in F), the estimate cancelled (NED) [N]
+        self.obs[:, 0] = np.nan  # not started (the first update starts each at a zero estimate)
         self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None
         self.ref_s = np.zeros(15)  # (r, v, a, j, p) the law used at the last update (written in place)
@@ -553,5 +607,5 @@ class SwingDampingController:
             vb[0, i], vb[1, i] = view.r_vehicles[i], view.v_vehicles[i]
             vb[2, i], vb[3, i] = view.r_load, view.v_load
         u = np.empty((nv, 3))  # fresh: the set-points keep its rows
-        sdc_update_into(self.gov, rb, dt, vb, self.iota, self._taus, self.design.consts, u, self.ref_s)
+        sdc_update_into(self.gov, rb, dt, vb, self.iota, self.obs, self._taus, self.design.consts, u, self.ref_s)
         return [ThrustSetpoint(force=u[i], yaw=0.0) for i in range(nv)]

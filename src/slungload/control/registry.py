@@ -141,8 +141,14 @@ def _sdc(sc, *, trim, link):
     return SwingDampingController(sc, link=link)  # it predicts over the delay its views carry
 
 
+def _sdc_dob(sc, *, trim, link):
+    from slungload.control.improved import SwingDampingController
+
+    return SwingDampingController(sc, link=link, dob=sc.dob.bandwidth)  # the SDC's [sdc] gains, [dob]'s observer
+
+
 def _register_builtins() -> tuple[str, ...]:
-    from slungload.scenario.gains import CTCGains, ImprovedGains
+    from slungload.scenario.gains import CTCGains, ImprovedGains, ObserverGains
 
     register("ctc", _ctc, plants=PLANTS, vehicles=(2, 2), params=CTCGains, section="gains",
              description="the paper's Cooperative Transportation Controller (31)-(38)")
@@ -150,6 +156,9 @@ def _register_builtins() -> tuple[str, ...]:
              description="the paper's baseline: PX4 position set-points on the Lemma 1 slots")
     register("sdc", _sdc, plants=PLANTS, vehicles=(2, 8), params=ImprovedGains, section="sdc",
              description="swing-damping cooperative controller (not in the paper, docs/improved-controller.md)")
+    register("sdc-dob", _sdc_dob, plants=PLANTS, vehicles=(2, 8), params=ObserverGains, section="dob",
+             description="the SDC ([sdc] gains) with a disturbance observer per vehicle cancelling the external "
+                         "force it estimates ([dob]; not in the paper, docs/improved-controller.md)")
     return tuple(_REGISTRY)
 
 

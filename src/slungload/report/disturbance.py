@@ -38,8 +38,8 @@ import numpy as np
 from slungload.metrics.indicators import swing
 from slungload.report.runs import RunPlan
 
-CONTROLLERS = ("vc", "ctc", "sdc")
-LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC"}
+CONTROLLERS = ("vc", "ctc", "sdc", "sdc-dob")
+LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC", "sdc-dob": "SDC-DOB"}
 GUST_AMPLITUDE = 8.0  # V_m [m/s], along n
 GUST_LENGTH = 15.0  # d_m [m]
 GUST_START = 10.0  # [s] hover case
@@ -57,7 +57,7 @@ def _gust(start: float) -> dict:
 
 def _move(ctrl: str) -> dict:
     over = {"reference.kind": "swing-limited", "reference.zeta_max_deg": MOVE_ZETA}
-    if ctrl == "sdc":
+    if ctrl in ("sdc", "sdc-dob"):
         over["reference.pendulum_lead"] = False
     return over
 

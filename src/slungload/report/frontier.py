@@ -48,9 +48,10 @@ from slungload.control.shaping import swing_bound_time
 from slungload.report.runs import OK, RunPlan
 from slungload.scenario.spec import G0
 
-CONTROLLERS = ("vc", "ctc", "sdc")
-LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC"}
-COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green"}
+CONTROLLERS = ("vc", "ctc", "sdc", "sdc-dob")
+LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC", "sdc-dob": "SDC-DOB"}
+COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green", "sdc-dob": "tab:purple"}
+OWN_LEAD = ("sdc", "sdc-dob")  # the controllers that add the pendulum lead in their own law (sdc.lead)
 MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "swing-optimal": "v", "sdc-governor": "D"}
 
 # sweep values per family; single moves (TC1) and waypoint missions (per-segment values)
@@ -124,13 +125,13 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     if family == "swing-limited":
         over = {"reference.kind": "swing-limited", "reference.zeta_max_deg": float(value[0]),
                 "reference.lead_acc_ratio": float(value[1])}
-        if controller == "sdc":
+        if controller in OWN_LEAD:
             over["reference.pendulum_lead"] = False  # the SDC adds the lead itself (sdc.lead)
         return over
     if family == "swing-optimal":
         over = {"reference.kind": "swing-optimal", "reference.zeta_max_deg": float(value[0]),
                 "reference.lead_acc_ratio": float(value[1]), "reference.preview": float(value[2])}
-        if controller == "sdc":
+        if controller in OWN_LEAD:
             over["reference.pendulum_lead"] = False
         return over
     if family == "sdc-governor":

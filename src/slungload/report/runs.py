@@ -43,9 +43,10 @@ VARIANTS = {
     "ctc-0.8kz": ("ctc", 0.8),
     "ctc-1.2kz": ("ctc", 1.2),
     "sdc": ("sdc", 1.0),
+    "sdc-dob": ("sdc-dob", 1.0),
 }
 VARIANT_LABELS = {"vc": "VC", "ctc": "CTC", "ctc-0.8kz": "CTC 0.8 K_z", "ctc-1.2kz": "CTC 1.2 K_z",
-                  "sdc": "SDC (not in the paper)"}
+                  "sdc": "SDC (not in the paper)", "sdc-dob": "SDC-DOB (not in the paper)"}
 PAPER_VARIANTS = {"tc1": ("vc", "ctc", "ctc-0.8kz", "ctc-1.2kz"), "tc2": ("vc", "ctc")}
 BEYOND_VARIANTS = ("sdc",)  # flown beside the paper's runs unless asked not to
 TEST_CASE_VARIANTS = {tc: v + BEYOND_VARIANTS for tc, v in PAPER_VARIANTS.items()}

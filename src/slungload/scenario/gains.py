@@ -1,4 +1,5 @@
-"""Parameters of the cooperative controllers: the CTC's gains (``[gains]``) and the SDC's (``[sdc]``).
+"""Parameters of the cooperative controllers: the CTC's gains (``[gains]``), the SDC's (``[sdc]``) and
+the disturbance observer of the SDC-DOB (``[dob]``).
 
 Each is registered with its controller (control/registry.py); the Scenario holds them.
 """
@@ -108,3 +109,26 @@ class ImprovedGains:
                                 "overshoots its target (damping below 0.7)")
         if not isinstance(self.predict, (bool, np.bool_)):
             raise ScenarioError("sdc.predict", self.predict, "expected true or false")
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """The disturbance observer of "sdc-dob" (control/improved.py): the SDC's law, flown with the
+    gains of ``[sdc]``, plus each vehicle's estimate of the external force on it and its share of
+    the load, from its own momentum and its own thrust command, cancelled in its command.
+
+    Not in the paper (docs/improved-controller.md, "Disturbance rejection on one reference").
+    ``bandwidth`` λ acts along the formation frame (n, b, e_z) as the SDC's vector gains do: the
+    estimate follows the true force as a first-order lag λ/(s + λ); 0 leaves that axis unobserved.
+    """
+
+    # default across the plane only: there the cables do not stretch to first order, so a
+    # vehicle's share of the momentum changes with the external force and its own command alone
+    # (docs/improved-controller.md); in the plane and vertically the stiff cables' internal forces
+    # would enter the estimate
+    bandwidth: Any = (2.0, 0.0, 0.0)  # λ along (n, b, z) [rad/s]
+
+    def __post_init__(self):
+        v = _vec(self, "bandwidth", 3)
+        if np.any(v < 0):
+            raise ScenarioError("dob.bandwidth", v.tolist(), "bandwidths must be non-negative (0: that axis unobserved)")

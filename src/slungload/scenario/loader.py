@@ -16,7 +16,7 @@ import numpy as np
 
 from slungload.scenario.spec import (
     AtmosphereParams, CableParams, CTCGains, EstimatorParams, FormationParams, ImprovedGains, InitialState, LinkParams,
-    MotorParams, PayloadParams, PX4Params, ReferenceSpec, RotorLayout, RotorParams, Scenario,
+    MotorParams, ObserverGains, PayloadParams, PX4Params, ReferenceSpec, RotorLayout, RotorParams, Scenario,
     ScenarioError, SensorParams, SimSettings, VehicleParams, WindParams,
 )
 
@@ -38,6 +38,7 @@ SECTIONS: dict[str, type] = {
     "sensors": SensorParams,
     "link": LinkParams,
     "sdc": ImprovedGains,
+    "dob": ObserverGains,
     "estimator": EstimatorParams,
 }
 TOP_LEVEL = {"name", "description", "model", "controller", "drag"}

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.scenario.gains import CTCGains, ImprovedGains  # noqa: F401  (the [gains] and [sdc] tables)
+from slungload.scenario.gains import CTCGains, ImprovedGains, ObserverGains  # noqa: F401  ([gains], [sdc], [dob])
 from slungload.scenario.validate import CannotHoverError, ScenarioError, _choice, _given, _num, _set, _vec  # noqa: F401
 
 G0 = 9.80665  # standard gravity [m/s^2]
@@ -679,7 +679,7 @@ class Scenario:
     name: str
     description: str
     model: str  # 'pointmass' | 'hifi'
-    controller: str  # 'ctc' | 'vc' | 'sdc'
+    controller: str  # 'ctc' | 'vc' | 'sdc' | 'sdc-dob' (control/registry.py)
     vehicle: VehicleParams
     rotor: RotorParams
     rotor_layout: RotorLayout
@@ -697,6 +697,7 @@ class Scenario:
     sensors: SensorParams = field(default_factory=SensorParams)
     link: LinkParams = field(default_factory=LinkParams)
     sdc: ImprovedGains = field(default_factory=ImprovedGains)  # swing-damping controller (not in the paper)
+    dob: ObserverGains = field(default_factory=ObserverGains)  # sdc-dob's disturbance observer (not in the paper)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)  # on-board load estimator (issue 16)
     drag: bool = True  # aerodynamic drag on vehicles and load in the plant
 
@@ -718,6 +719,11 @@ class Scenario:
                                 f"one [x, y, z] per vehicle: the number of vehicles must lie in "
                                 f"[{N_VEHICLES_MIN}, {N_VEHICLES_MAX}], got {nv}")
         check_plausible(self)
+        lam_dt = float(np.max(self.dob.bandwidth)) * self.sim.controller_dt
+        if self.controller == "sdc-dob" and not lam_dt < 1.0:
+            raise ScenarioError("dob.bandwidth", self.dob.bandwidth.tolist(),
+                                f"λ sim.controller_dt = {lam_dt:g} must be below 1 (the sampled observer's "
+                                "estimate then converges without overshoot, error factor 1 - λ dt per update)")
         if np.size(self.formation.a) > 0:
             a = np.hypot(self.formation.a[0], self.formation.a[1])
             if a >= 2 * self.cable.length:

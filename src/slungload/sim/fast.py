@@ -5,7 +5,7 @@ ScenarioError naming what it does not support), 'reference' (the readable Python
 'auto' (the default: this engine where :func:`unsupported_reason` is None, else the reference).
 
 What it covers: the hi-fi plant (BEMT or quadratic rotors) and the point-mass plant; the CTC
-(Newton α), the SDC (the compiled ``improved.sdc_update_into`` its object calls) and, in the
+(Newton α), the SDC and the SDC-DOB (the compiled ``improved.sdc_update_into`` its object calls) and, in the
 hi-fi plant, the VC; step, quintic and px4 references and waypoint missions; sensor noise and the lever arm; the
 link in every mode ('peers' = 'exchange', 'uniform') with delay and loss, the load's state over
 the link or on board (with its noise); every wind (none, constant, Dryden turbulence with or
@@ -49,6 +49,7 @@ import time
 
 import numpy as np
 
+from slungload.control import registry
 from slungload.control.ctc import CTCDesign, alpha_tolerance
 from slungload.control.flightstack import shared_arrays
 from slungload.control.improved import SwingDampingController
@@ -78,9 +79,9 @@ def unsupported_reason(sc: Scenario, controller=None, rotor_model=None, progress
     if sc.model == "pointmass":
         if rotor_model is not None or progress is not None:
             return "rotor_model/progress are hi-fi arguments"
-        if sc.controller not in ("ctc", "sdc"):
+        if sc.controller not in ("ctc", "sdc", "sdc-dob"):
             return f"controller = {sc.controller!r} in the point-mass plant"
-    elif sc.controller not in ("ctc", "vc", "sdc"):
+    elif sc.controller not in ("ctc", "vc", "sdc", "sdc-dob"):
         return f"controller = {sc.controller!r}"
     if sc.controller == "ctc" and sc.sim.alpha_solver != "newton":
         return f"sim.alpha_solver = {sc.sim.alpha_solver!r} (the compiled loop solves (38) by Newton)"
@@ -111,19 +112,21 @@ def _loop_constants(sc: Scenario, coop: int, load_noisy: bool, tol: float, n_ste
     return lp
 
 
-def _sdc_state(sc: Scenario, link: LinkParams, nv: int) -> tuple:
+def _sdc_state(sc: Scenario, trim, link: LinkParams, nv: int) -> tuple:
     """The SDC state tuple ``fast_loops._sdc_update`` advances, read off a freshly reset
-    SwingDampingController built as the reference loop builds it (``link``: the link its views
-    carry, which sets the prediction horizons). Zeros of the same types when the scenario flies
-    another controller (the loops never read them then; one type, one compilation)."""
-    if sc.controller != "sdc":
+    SwingDampingController built as the reference loop builds it (its registered factory;
+    ``link``: the link its views carry, which sets the prediction horizons). Zeros of the same
+    types when the scenario flies another controller (the loops never read them then; one type,
+    one compilation)."""
+    if sc.controller not in ("sdc", "sdc-dob"):
         return (np.zeros(1), np.zeros(10), np.zeros((nv, 3)), np.zeros(2), np.zeros((3, 3)), np.zeros((4, nv, 3)),
-                np.full(1, math.nan), np.zeros(15))
-    ctrl = SwingDampingController(sc, link=link)
+                np.full(1, math.nan), np.zeros(15), np.zeros((nv, 6)))
+    ctrl = registry.make(sc, trim=trim, link=link)
+    assert isinstance(ctrl, SwingDampingController)
     ctrl.reset()
     return (np.array(ctrl.design.consts, dtype=float), ctrl.gov.copy(), ctrl.iota.copy(),
             np.array([ctrl.tau_own, ctrl.tau_load], dtype=float), np.zeros((3, 3)), np.zeros((4, nv, 3)),
-            np.full(1, math.nan), ctrl.ref_s.copy())  # t_prev NaN: reset() leaves no previous update
+            np.full(1, math.nan), ctrl.ref_s.copy(), ctrl.obs.copy())  # t_prev NaN: reset() leaves no previous update
 
 
 def _coop_state(sc: Scenario, trim, nv: int, link: LinkParams):
@@ -141,11 +144,11 @@ def _coop_state(sc: Scenario, trim, nv: int, link: LinkParams):
     # copies: the VC's consts are read-only, the placeholders writable, and numba types a read-only
     # array apart (a second hifi_chunk compile, ~30 s cold); the loops never write either
     coop = (np.array(c_ctc, dtype=float), warm, np.zeros((nv, 3)),
-            np.array(c_vc, dtype=float), np.array(trim.u_bar, dtype=float), _sdc_state(sc, link, nv))
+            np.array(c_vc, dtype=float), np.array(trim.u_bar, dtype=float), _sdc_state(sc, trim, link, nv))
     return coop, tol
 
 
-_COOP_KIND = {"ctc": fl.COOP_CTC, "vc": fl.COOP_VC, "sdc": fl.COOP_SDC}
+_COOP_KIND = {"ctc": fl.COOP_CTC, "vc": fl.COOP_VC, "sdc": fl.COOP_SDC, "sdc-dob": fl.COOP_SDC}
 
 
 def _ctrl_steps(k0: int, k1: int, every: int) -> int:

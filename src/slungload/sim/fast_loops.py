@@ -131,11 +131,11 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
     state handling.
 
     sdc = (consts, gov (10,), iota (N, 3), taus (2,), ref (3, 3), views (4, N, 3), t_prev (1,),
-    ref_s (15,)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
-    ``_ref``, ``_views``, ``_t_prev`` with NaN for None, ``ref_s``); gov, iota, t_prev, ref_s
-    advance in place.
+    ref_s (15,), obs (N, 6)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
+    ``_ref``, ``_views``, ``_t_prev`` with NaN for None, ``ref_s``, ``obs``); gov, iota, t_prev,
+    ref_s, obs advance in place (the SDC and the SDC-DOB: its consts switch the observer on).
     """
-    c, gov, iota, taus, ref, views, t_prev, ref_s = sdc
+    c, gov, iota, taus, ref, views, t_prev, ref_s, obs = sdc
     for k in range(3):
         ref[0, k] = ro[RO_R + k]
         ref[1, k] = ro[RO_V + k]
@@ -156,7 +156,7 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
             views[1, i, k] = view_v[i, i, k]
             views[2, i, k] = view_rl[i, k]
             views[3, i, k] = view_vl[i, k]
-    sdc_update_into(gov, ref, dt, views, iota, taus, c, u_out, ref_s)
+    sdc_update_into(gov, ref, dt, views, iota, obs, taus, c, u_out, ref_s)
 
 
 @njit(cache=True, error_model="numpy")

@@ -412,11 +412,12 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
         g[0:3], g[3:6], g[6:9], g[9] = seq[0][0][0], 0.0, seq[0][0][2], 1.0
     i_old, i_new, i_into = (np.zeros((2, 3)) for _ in range(3))
     u_into, rs_into = np.empty((2, 3)), np.empty(15)
+    obs = np.full((2, 8), np.nan)  # the SDC's consts leave sdc-dob's observers off: never read nor written
     n_chasing = 0
     for ref, views in seq:
         u_o, rs_o = _old_update_kernel(g_old, ref, dt, views, i_old, taus, c)
-        u_n, rs_n = sdc_update_kernel(g_new, ref, dt, views, i_new, taus, c)
-        sdc_update_into(g_into, ref, dt, views, i_into, taus, c, u_into, rs_into)
+        u_n, rs_n = sdc_update_kernel(g_new, ref, dt, views, i_new, obs, taus, c)
+        sdc_update_into(g_into, ref, dt, views, i_into, obs, taus, c, u_into, rs_into)
         rs_p = governor_step(g_pub, ref[0], ref[1], ref[2], dt, d.frame, d.gains.acc_max, d.gains.vel_max,
                              d.gains.jerk_max, d.gains.gov_k_p, d.gains.gov_k_v)
         rs_g = _old_governor_step(g_gov, ref[0], ref[1], ref[2], dt, d.frame, d.gains.acc_max, d.gains.vel_max,
@@ -435,3 +436,4 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
                 np.testing.assert_array_equal(new, old)
     assert n_chasing > 10  # the sequence exercised the governor's chase and its budgets
     assert np.max(np.abs(i_old)) > 0.0
+    assert np.all(np.isnan(obs))

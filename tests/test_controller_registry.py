@@ -33,20 +33,21 @@ def slot_pd():
 
 
 def test_builtin_controllers_are_registered_with_their_parameters():
-    from slungload.scenario.gains import CTCGains, ImprovedGains
+    from slungload.scenario.gains import CTCGains, ImprovedGains, ObserverGains
 
     assert registry.names()[:3] == ("ctc", "vc", "sdc")
     assert registry.entry("ctc").params is CTCGains and registry.entry("ctc").section == "gains"
     assert registry.entry("sdc").params is ImprovedGains and registry.entry("sdc").section == "sdc"
-    assert registry.flying("pointmass") == ("ctc", "sdc")
+    assert registry.flying("pointmass") == ("ctc", "sdc", "sdc-dob")
+    assert registry.entry("sdc-dob").params is ObserverGains and registry.entry("sdc-dob").section == "dob"
     sc = load_scenario("tc1")
-    for name in ("ctc", "sdc"):  # the scenario holds each controller's parameters in its section
+    for name in ("ctc", "sdc", "sdc-dob"):  # the scenario holds each controller's parameters in its section
         e = registry.entry(name)
         assert isinstance(getattr(sc, e.section), e.params)
 
 
 def test_an_unknown_controller_is_refused_naming_the_known_ones():
-    with pytest.raises(ScenarioError, match=r"controller = 'nope': must be one of \['ctc', 'sdc', 'vc'\]"):
+    with pytest.raises(ScenarioError, match=r"controller = 'nope': must be one of \['ctc', 'sdc', 'sdc-dob', 'vc'\]"):
         load_scenario("tc1", controller="nope")
 
 

@@ -200,18 +200,19 @@ class Context:
 
 
 def evaluate(ctx: Context, controller: str, gains, with_tilt: bool = True, tilt_loop: str = "sampled",
-             sampled: bool = True) -> LoopReport:
+             sampled: bool = True, dob=None) -> LoopReport:
     """Spectra (continuous and sampled) and the tilt check for one gain set.
 
     ``tilt_loop``: the tilt check runs on the sampled loop ('sampled') or, for a loop that is
     only stable without delay and lag, on the law sampled at the controller rate alone
-    ('continuous').
+    ('continuous'). ``dob``: with controller 'sdc', sdc-dob's ObserverGains (its observers' states
+    join the SDC's integrals, ``linear._observer_blocks``).
     """
     sc = ctx.sc
     if controller == "sdc":
         tau_own, tau_load = ctx.prediction(gains)
-        ctrl_c = controller_blocks(sc, "sdc", gains)
-        ctrl_s = controller_blocks(sc, "sdc", gains, tau_own=tau_own, tau_load=tau_load)
+        ctrl_c = controller_blocks(sc, "sdc", gains, dob=dob)
+        ctrl_s = controller_blocks(sc, "sdc", gains, tau_own=tau_own, tau_load=tau_load, dob=dob)
     else:
         ctrl_c = ctrl_s = ctc_blocks_analytic(sc, gains, ctx.plant)
     cl = ctx.plant.cl

@@ -62,16 +62,20 @@ def plant_linearisation(sc: Scenario, h: float = 1e-6) -> PlantLinearisation:
 
 @dataclass(frozen=True)
 class LinearController:
-    """u_i = ū_i + Σ_b D[i, b] X_b(view) + C[i] ξ_i,   ξ̇_i = Σ_b E[i, b] X_b(view).
+    """u_i = ū_i + Σ_b D[i, b] X_b(view) + C[i] ξ_i,
+    ξ̇_i = Σ_b E[i, b] X_b(view) + G[i] ξ_i + H[i] (u_i - ū_i).
 
     X_b = [r_b, v_b] - trim (b = vehicle 1, vehicle 2, load) as vehicle i sees it; ξ_i are the
-    controller's own states (the SDC's integrals, none for the CTC).
+    controller's own states (the SDC's integrals, with sdc-dob's observers also their states z, z_l;
+    none for the CTC). G, H (None: zero) are the observers' own dynamics and the command they read.
     """
 
     D: np.ndarray  # (2, 3, 3, 6)  [N/m, N s/m]
     E: np.ndarray  # (2, 3, n_c, 6)
     C: np.ndarray  # (2, 3, n_c)
     name: str
+    G: np.ndarray | None = None  # (2, n_c, n_c)
+    H: np.ndarray | None = None  # (2, n_c, 3)
 
     @property
     def n_c(self) -> int:
@@ -89,11 +93,13 @@ def _body_slices(b: int) -> slice:
 
 
 def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6,
-                      tau_own: float = 0.0, tau_load: float = 0.0) -> LinearController:
+                      tau_own: float = 0.0, tau_load: float = 0.0, dob=None) -> LinearController:
     """Linearise a cooperative law about the trim by central differences of its kernel.
 
     controller : 'ctc' (gains: CTCGains) or 'sdc' (gains: ImprovedGains); the reference rests
-    at the trim CoG. ``tau_own``, ``tau_load`` are the SDC's prediction horizons [s].
+    at the trim CoG. ``tau_own``, ``tau_load`` are the SDC's prediction horizons [s]. ``dob``:
+    sdc-dob's ObserverGains (with 'sdc'), whose observers (linear already) are added by
+    :func:`_observer_blocks`.
     """
     cl = closed_loop(sc)
     x0 = cl.x_trim
@@ -143,7 +149,84 @@ def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6
             # ξ_i = the integral term [m/s^2]: ξ̇_i = K_i δ_i, δ_i = r_r + d̄_i - r_i; u_i += (M/2) ξ_i
             E[i, i, :, 0:3] = -design.K_i
             C[i] = 0.5 * design.M * np.eye(3)
+    if controller == "sdc" and dob is not None:
+        return _observer_blocks(SDCDesign.from_scenario(sc, gains, dob=dob), D, E, C, tau_own, tau_load,
+                                float(sc.sim.controller_dt))
     return LinearController(D, E, C, controller)
+
+
+def _observer_blocks(design, D, E, C, tau_own: float, tau_load: float, dt: float) -> LinearController:
+    """The SDC's blocks (D, E, C; ξ_i = ι_i) with sdc-dob's observers (control/improved.py
+    ``_observe_load_into``, ``_observe_share_into``; two vehicles):
+    ξ_i = [ι_i (3), z_i (the axes of F with λ_k > 0), z_l, ŵ_prev (if λ_l > 0)]; an axis without
+    an observer has no state (its z stays 0 in the kernel).
+
+    With P_i X = F^T (m v_i + (m_l/2) v_l) (the share's momentum), ŵ = z + Λ P_i X,
+    ŵ_l = z_l + λ_l m_l n·v_l, k_l = β h/(g m_l)::
+
+        ℓ_w = -k_l ŵ_l,  ℓ̇_w = -k_l (ŵ_l - ŵ_prev)/dt       join the SDC's ℓ, ℓ̇ (u_i, and δ_i in ι̇_i)
+        u_i -= F ŵ,   ż_i = -Λ (ŵ + F^T (u_i - ū_i))
+        ż_l = -λ_l (ŵ_l - m_l (g/h) n·(r_l + τ_l v_l - r_i - τ_i v_i)),   ŵ_prev' = (ŵ_l - ŵ_prev)/dt
+
+    (the last: the kernel's register of the previous estimate, ŵ_prev ← ŵ_l each update, as
+    forward Euler at the period dt).
+    """
+    from slungload.scenario.spec import G0
+
+    c = design.consts
+    F, n = design.frame, design.frame[:, 0]
+    lam = np.asarray(design.dob.bandwidth, float)
+    ll = float(design.dob.load_bandwidth) if design.swing else 0.0
+    m, ml, M, h = design.m, design.ml, design.M, design.h
+    hm = 0.5 * M
+    assert np.isclose(c[0], hm)
+    ax = [k for k in range(3) if lam[k] > 0.0]  # the observed axes of F
+    na = len(ax)
+    nl = 2 if ll > 0.0 else 0
+    nc = 3 + na + nl
+    za, zl, zp = slice(3, 3 + na), 3 + na, 4 + na
+    Fa, La = F[:, ax], np.diag(lam[ax])
+    k_l = float(design.dob.load_lead) * h / (G0 * ml)
+    du_dl = hm * (design.K_p @ n + c[3] * n)  # ∂u_i/∂ℓ: K_p δ and k_q s
+    du_dld = hm * (design.K_d @ n + c[2] * n)  # ∂u_i/∂ℓ̇: K_d ε and k_s ṡ
+    nx = 18 + nc
+    D2, E2 = np.zeros_like(D), np.zeros((2, BODIES, nc, 6))
+    C2, G, H = np.zeros((2, 3, nc)), np.zeros((2, nc, nc)), np.zeros((2, nc, 3))
+    for i in range(2):
+        U = np.zeros((3, nx))  # u_i - ū_i over [X (18), ξ_i]
+        Xi = np.zeros((nc, nx))  # ξ̇_i, less its H (u_i - ū_i) part
+        for b in range(BODIES):
+            U[:, 6 * b:6 * b + 6] = D[i, b]
+            Xi[0:3, 6 * b:6 * b + 6] = E[i, b]
+        U[:, 18:21] = C[i]
+        if ll > 0.0:
+            wl = np.zeros(nx)  # ŵ_l
+            wl[15:18] = ll * ml * n
+            wl[18 + zl] = 1.0
+            lw = -k_l * wl
+            lwd = -k_l * (wl - np.eye(nx)[18 + zp]) / dt
+            U += np.outer(du_dl, lw) + np.outer(du_dld, lwd)
+            Xi[0:3] += np.outer(design.K_i @ n, lw)  # δ_i carries ℓ_w n into the integral
+            s0 = np.zeros(nx)
+            s0[12:15], s0[15:18] = n, tau_load * n
+            s0[6 * i:6 * i + 3], s0[6 * i + 3:6 * i + 6] = -n, -tau_own * n
+            Xi[zl] = -ll * (wl - ml * G0 / h * s0)
+            Xi[zp] = (wl - np.eye(nx)[18 + zp]) / dt
+        if na:
+            P = np.zeros((na, nx))  # the share's momentum along the observed axes
+            P[:, 6 * i + 3:6 * i + 6] = m * Fa.T
+            P[:, 15:18] += 0.5 * ml * Fa.T
+            w = La @ P  # Λ P X
+            w[:, 18 + 3:18 + 3 + na] += np.eye(na)  # ŵ = z + Λ P X
+            U -= Fa @ w
+            Xi[za] = -La @ w
+            H[i, za] = -La @ Fa.T
+        for b in range(BODIES):
+            D2[i, b] = U[:, 6 * b:6 * b + 6]
+            E2[i, b] = Xi[:, 6 * b:6 * b + 6]
+        C2[i] = U[:, 18:]
+        G[i] = Xi[:, 18:]
+    return LinearController(D2, E2, C2, "sdc", G, H)
 
 
 def ctc_blocks_analytic(sc: Scenario, gains=None, plant: PlantLinearisation | None = None) -> LinearController:
@@ -173,10 +256,17 @@ def continuous_loop(plant: PlantLinearisation, ctrl: LinearController) -> np.nda
     A[:18, :18] = plant.A
     for i in range(2):
         Bi = plant.B[:, 3 * i:3 * i + 3]
+        rows = slice(18 + nc * i, 18 + nc * (i + 1))
+        Ui = np.zeros((3, n))  # u_i - ū_i as a row map
         for b in range(BODIES):
             A[:18, _body_slices(b)] += Bi @ ctrl.D[i, b]
-            A[18 + nc * i:18 + nc * (i + 1), _body_slices(b)] += ctrl.E[i, b]
-        A[:18, 18 + nc * i:18 + nc * (i + 1)] += Bi @ ctrl.C[i]
+            A[rows, _body_slices(b)] += ctrl.E[i, b]
+            Ui[:, _body_slices(b)] += ctrl.D[i, b]
+        A[:18, rows] += Bi @ ctrl.C[i]
+        Ui[:, rows] += ctrl.C[i]
+        if ctrl.G is not None:
+            A[rows, rows] += ctrl.G[i]
+            A[rows] += ctrl.H[i] @ Ui
     return A
 
 
@@ -271,6 +361,10 @@ def sampled_loop(plant: PlantLinearisation, ctrl: LinearController, dt: float, d
             U[3 * i:3 * i + 3, cols] += ctrl.D[i, b]
             Xi[nc * i:nc * (i + 1), cols] += ctrl.E[i, b]
         U[3 * i:3 * i + 3, ic + nc * i:ic + nc * (i + 1)] += ctrl.C[i]
+    if ctrl.G is not None:  # the observers: ξ̇_i also from ξ_i and the command u_c,i (forward Euler, as the kernel)
+        for i in range(2):
+            Xi[nc * i:nc * (i + 1), ic + nc * i:ic + nc * (i + 1)] += ctrl.G[i]
+            Xi[nc * i:nc * (i + 1)] += ctrl.H[i] @ U[3 * i:3 * i + 3]
     Phi = np.zeros((n, n))
     Phi[:nx, :nx] = Ad
     Phi[:nx] += Bd @ U

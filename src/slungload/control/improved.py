@@ -82,9 +82,12 @@ _C_FRAME = 35  # F, row-major (9)
 _C_ACC, _C_VEL, _C_JERK = 44, 47, 50  # governor budgets along n, b, e_z (3 each)
 _C_GKP, _C_GKV = 53, 54  # governor gains [1/s]
 _C_NV = 55  # N
-_C_DOB = 56  # the disturbance observer's bandwidths λ along n, b, e_z [rad/s] (3); all 0: none (the SDC)
+# sdc-dob's disturbance observers (_observe_load_into, _observe_share_into); every bandwidth 0: none (the SDC)
+_C_DOB = 56  # the share observer's bandwidths λ along n, b, e_z [rad/s] (3)
 _C_DOB_M, _C_DOB_ML = 59, 60  # m [kg] and m_l/N [kg]: the masses of a vehicle's share of the momentum
-_C_HEAD = 61  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
+_C_LOB, _C_LFF = 61, 62  # the load observer's bandwidth λ_l [rad/s] and the fraction β of its lead [-]
+_C_LOAD_M, _C_GH = 63, 64  # m_l [kg] and g/h [1/s^2] (the pendulum's restoring pull per metre and kg)
+_C_HEAD = 65  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
 _V_DBAR, _V_CBAR, _V_UBAR, _V_SIZE = 0, 3, 6, 9  # d̄_i (3), c̄_i (3), ū_i (3)
 
 
@@ -150,7 +153,7 @@ class SDCDesign:
     K_i: np.ndarray  # (3, 3) [1/s^3]
     consts: np.ndarray  # packed for the kernel
     swing: bool = True  # the formation has a swing direction n (see the module docstring)
-    dob: np.ndarray = None  # (3,) the disturbance observer's λ along n, b, e_z [rad/s]; zeros: none
+    dob: object = None  # ObserverGains of sdc-dob's disturbance observers, None: none (the SDC)
 
     @property
     def n_vehicles(self) -> int:
@@ -159,10 +162,8 @@ class SDCDesign:
     @classmethod
     def from_scenario(cls, sc: Scenario, gains: ImprovedGains | None = None,
                       kz_scale: float | None = None, dob=None) -> "SDCDesign":
-        """``dob``: the observer's bandwidths λ along (n, b, e_z) [rad/s] (``ObserverGains.bandwidth``);
-        None: no observer, the SDC."""
+        """``dob``: ObserverGains, sdc-dob's disturbance observers (``scenario.dob``); None: none, the SDC."""
         g = gains if gains is not None else sc.sdc
-        lam = np.zeros(3) if dob is None else np.array(dob, dtype=float).reshape(3)
         s = sc.gains.kz_scale if kz_scale is None else float(kz_scale)
         trim = trim_for(sc)
         nv = sc.n_vehicles
@@ -188,17 +189,20 @@ class SDCDesign:
         c[_C_ACC:_C_ACC + 3], c[_C_VEL:_C_VEL + 3], c[_C_JERK:_C_JERK + 3] = g.acc_max, g.vel_max, g.jerk_max
         c[_C_GKP], c[_C_GKV] = g.gov_k_p, g.gov_k_v
         c[_C_NV] = nv
-        c[_C_DOB:_C_DOB + 3] = lam
+        if dob is not None:
+            c[_C_DOB:_C_DOB + 3] = dob.bandwidth
+            if swing:  # the load observer needs the pendulum across the plane
+                c[_C_LOB], c[_C_LFF] = dob.load_bandwidth, dob.load_lead
         c[_C_DOB_M], c[_C_DOB_ML] = m, ml / nv
+        c[_C_LOAD_M], c[_C_GH] = ml, G0 / h
         for i in range(nv):
             o = _vehicle(i)
             c[o + _V_DBAR:o + _V_DBAR + 3] = trim.d_bar[i]
             c[o + _V_CBAR:o + _V_CBAR + 3] = trim.c_bar[i]
             c[o + _V_UBAR:o + _V_UBAR + 3] = trim.u_bar[i]
         c.setflags(write=False)
-        lam.setflags(write=False)
         return cls(m=m, ml=ml, M=M, trim=trim, frame=F, h=h, gains=g, kz_scale=s,
-                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing, dob=lam)
+                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing, dob=dob)
 
 
 # --------------------------------------------------------------------------- governor
@@ -354,9 +358,10 @@ def _law_row(c, p, a, d0, d1, d2, e0, e1, e2):
 
 
 @njit(cache=True, inline="always")
-def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
+def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c, lead_w, lead_w_dot):
     """:func:`sdc_force_kernel` returning the tuple (u_i (3), δ_i (3)); the vectors r_i, v_i,
-    r_l, v_l, iota_i may be arrays or 3-tuples."""
+    r_l, v_l, iota_i may be arrays or 3-tuples. ``lead_w``, ``lead_w_dot`` [m, m/s]: sdc-dob's
+    lead for the load's external force (:func:`_observe_load_into`), added to ℓ, ℓ̇ (0: the SDC)."""
     hm = c[_C_SHARE]
     na = 0.0
     nj = 0.0
@@ -368,6 +373,9 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     lead = c[_C_LEAD] * na  # ℓ
     lead_dot = c[_C_LEAD] * nj  # ℓ̇
     lead_dd = c[_C_LEAD] * ns  # ℓ̈
+    if lead_w != 0.0 or lead_w_dot != 0.0:
+        lead += lead_w
+        lead_dot += lead_w_dot
     s = lead
     sd = lead_dot
     cb = _C_HEAD + _V_SIZE * i + _V_CBAR
@@ -399,7 +407,7 @@ def sdc_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     ``ref_s`` (15,) is the reference's (r_s, v_s, a_s, j_s, p_s); ``iota_i`` (3,) the integral term
     [m/s^2]; r_l, v_l the (predicted) load state. See the module docstring for the law.
     """
-    u, delta = _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c)
+    u, delta = _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c, 0.0, 0.0)
     return np.array(u), np.array(delta)
 
 
@@ -421,21 +429,58 @@ def sdc_force_reference(design: SDCDesign, i: int, r_i, v_i, r_l, v_l, ref_s, io
 
 
 @njit(cache=True, inline="always")
-def _observe_into(i, v_i, v_l, dt, c, obs, u):
-    """The disturbance observer of vehicle i: cancel its estimate in u[i], then advance it.
+def _observe_load_into(i, r_i, r_l, v_l, dt, c, obs):
+    """sdc-dob's load observer of vehicle i: its estimate's lead (ℓ_w, ℓ̇_w) [m, m/s]; advances it.
 
-    Vehicle i's share of the formation's momentum p_i = m v_i + (m_l/N) v_l changes as
+    Across the cable plane (n; formations with a swing direction only). The load's momentum
+    along n, p_l = m_l n·v_l, changes as ṗ_l = -m_l (g/h) s_0 + w_l: the cables' restoring pull
+    on a load displaced by s_0 = n·(r_l - r_i - c̄_i) across the plane (a pendulum of length h
+    about the line through the vehicles, to first order) plus w_l, the external force on the
+    load along n (its drag in a gust). The load is the flat output with that force too:
+    x_p = x_l + (h/g) (ẍ_l - w_l/m_l), so the estimate joins the SDC's lead,
+
+        ℓ_w = -β (h/g) ŵ_l/m_l,   ℓ̇_w its backward difference over the update,
+
+    which moves the suspension upwind to where it holds the load against the force (β = 1), and
+    the swing term regulates about that geometry instead of fighting it. The observer is the first-order one
+    of :func:`_observe_share_into` with f = -m_l (g/h) s_0. obs[i, 6:8] = (z_l, ŵ_l [N]).
+    """
+    cb = _C_HEAD + _V_SIZE * i + _V_CBAR
+    ll = c[_C_LOB]
+    pl = 0.0
+    s0 = 0.0
+    for k in range(3):
+        pl += c[_C_N + k] * v_l[k]
+        s0 += c[_C_N + k] * (r_l[k] - r_i[k] - c[cb + k])
+    pl *= c[_C_LOAD_M]  # m_l n·v_l
+    if math.isnan(obs[i, 6]):  # the first update: a zero estimate
+        obs[i, 6] = -ll * pl
+        obs[i, 7] = 0.0
+    wl = obs[i, 6] + ll * pl
+    k_l = c[_C_LFF] / (c[_C_GH] * c[_C_LOAD_M])  # β h/(g m_l)
+    lw = -k_l * wl
+    lwd = -k_l * (wl - obs[i, 7]) / dt
+    obs[i, 7] = wl
+    obs[i, 6] -= dt * ll * (wl - c[_C_LOAD_M] * c[_C_GH] * s0)
+    return lw, lwd
+
+
+@njit(cache=True, inline="always")
+def _observe_share_into(i, v_i, v_l, dt, c, obs, u):
+    """sdc-dob's share observer of vehicle i: cancel its estimate in u[i], then advance it.
+
+    Vehicle i's share of the formation's momentum, p_i = m v_i + (m_l/N) v_l, changes as
     ṗ_i = (u_i - ū_i) + w_i: its command's departure from the trim thrust plus w_i, the external
     force on it and its share of the load's (the shares of the cable forces cancel, to first
-    order along the swing direction n, exactly in their sum over the vehicles). Per axis k of F
-    with bandwidth λ_k (the observer is off on an axis with λ_k = 0)::
+    order along n, exactly in their sum over the vehicles). Per axis k of F with bandwidth λ_k
+    (off where λ_k = 0)::
 
-        ŵ = z + λ p,   ż = -λ (ŵ + Δu),   Δu = F^T (u_i - ū_i)   (u_i: the command after the cancellation)
+        ŵ = z + λ p,   ż = -λ (ŵ + f),   f = Δu = F^T (u_i - ū_i)   =>   dŵ/dt = λ (w - ŵ)
 
-    so that dŵ/dt = λ (w - ŵ): the estimate follows w as λ/(s + λ), and a constant force is
-    estimated with an error falling by (1 - λ dt) per update (forward Euler). u_i -= F ŵ.
-    obs[i] = (z (3, in F), ŵ (3, NED): the force cancelled at this update [N]); obs[i, 0] NaN
-    before the first update, which starts z at -λ p (ŵ = 0: nothing is known yet).
+    (u_i the command sent, after the cancellation u_i -= F ŵ): the estimate follows w as
+    λ/(s + λ), and a constant force is estimated with an error falling by 1 - λ dt per update
+    (forward Euler). obs[i, 0:6] = (z (in F), F ŵ (NED) [N]); obs[i, 0] NaN before the first
+    update, which starts z at -λ p (ŵ = 0).
     """
     f = _C_FRAME
     ub = _C_HEAD + _V_SIZE * i + _V_UBAR
@@ -459,7 +504,7 @@ def _observe_into(i, v_i, v_l, dt, c, obs, u):
 def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u):
     """:func:`sdc_step_kernel` writing u (N, 3) in place."""
     lim = c[_C_ILIM]
-    observe = c[_C_DOB] > 0.0 or c[_C_DOB + 1] > 0.0 or c[_C_DOB + 2] > 0.0
+    observe = c[_C_DOB] > 0.0 or c[_C_DOB + 1] > 0.0 or c[_C_DOB + 2] > 0.0 or c[_C_LOB] > 0.0
     for i in range(u.shape[0]):
         ri = (r_own[i, 0] + tau_own * v_own[i, 0], r_own[i, 1] + tau_own * v_own[i, 1],
               r_own[i, 2] + tau_own * v_own[i, 2])
@@ -468,11 +513,14 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, 
         vi = (v_own[i, 0], v_own[i, 1], v_own[i, 2])
         vl = (v_load[i, 0], v_load[i, 1], v_load[i, 2])
         iota_i = (iota[i, 0], iota[i, 1], iota[i, 2])  # read before this step advances it
-        ui, di = _sdc_force(i, ri, vi, rl, vl, ref_s, iota_i, c)
+        lw, lwd = 0.0, 0.0
+        if observe:  # sdc-dob: the load's estimated external force joins the lead
+            lw, lwd = _observe_load_into(i, ri, rl, vl, dt, c, obs)
+        ui, di = _sdc_force(i, ri, vi, rl, vl, ref_s, iota_i, c, lw, lwd)
         d0, d1, d2 = di
         u[i, 0], u[i, 1], u[i, 2] = ui
-        if observe:  # sdc-dob: the SDC's u_i less the external force its observer estimates
-            _observe_into(i, vi, vl, dt, c, obs, u)
+        if observe:  # and the share's estimated external force is cancelled
+            _observe_share_into(i, vi, vl, dt, c, obs, u)
         nrm = 0.0
         for p in range(3):
             ki = _C_KI + 3 * p
@@ -488,13 +536,13 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, 
 @njit(cache=True)
 def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c):
     """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) and the
-    disturbance observers ``obs`` (N, 6) in place.
+    disturbance observers ``obs`` (N, 8) in place.
 
     Row i of r_own, v_own is vehicle i's own state and of r_load, v_load the load's state in
     vehicle i's view; each is predicted forward by its delay (tau_own, tau_load [s]) with its
     velocity. The integral is forward Euler, clamped in norm to the integral limit. With the
-    observer on (consts of ``SDCDesign.from_scenario(..., dob=λ)``) its estimate is cancelled
-    (:func:`_observe_into`, from the views' own velocities, not predicted); off, ``obs`` is not read.
+    observers on (consts of ``SDCDesign.from_scenario(..., dob=ObserverGains)``) their estimates act
+    on u (:func:`_observe_load_into`, :func:`_observe_share_into`); off, ``obs`` is not read.
     """
     u = np.empty((r_own.shape[0], 3))
     _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u)
@@ -532,7 +580,7 @@ def sdc_update_kernel(gov, ref, dt, views, iota, obs, taus, c):
     ref (3, 3): the reference's r, v, a; views (4, N, 3): per vehicle view, its own r and v and
     the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` (10,)
     keeps the last a_r in gov[6:9] (the rest is unused since the governor became a reference
-    kind); it, ``iota`` and the observers ``obs`` (N, 6) advance in place. Returns (u, ref_s).
+    kind); it, ``iota`` and the observers ``obs`` (N, 8) advance in place. Returns (u, ref_s).
     :func:`sdc_update_into` is the same update into caller-provided arrays.
     """
     u = np.empty((views.shape[1], 3))
@@ -558,8 +606,8 @@ class SwingDampingController:
         ``sensors.payload_source = "link"``, or 'uniform' mode), and in 'uniform' mode the own
         state too, are predicted forward by ``link.delay`` with their velocities
     kz_scale : float, optional  override ``scenario.gains.kz_scale``
-    dob : (3,) float, optional  the disturbance observer's bandwidths λ along (n, b, e_z) [rad/s]
-        (``controller = "sdc-dob"``: ``scenario.dob.bandwidth``, :func:`_observe_into`); None: none
+    dob : ObserverGains, optional  sdc-dob's disturbance observers (``controller = "sdc-dob"``:
+        ``scenario.dob``, :func:`_observe_load_into`, :func:`_observe_share_into`); None: none (the SDC)
     """
 
     def __init__(self, scenario: Scenario, gains: ImprovedGains | None = None,
@@ -579,8 +627,8 @@ class SwingDampingController:
         """Integrals to zero; the jerk estimate and the observers start from the first update."""
         nv = self.design.n_vehicles
         self.iota = np.zeros((nv, 3))  # integral terms [m/s^2]
-        self.obs = np.zeros((nv, 6))  # disturbance observers: z (in F), the estimate cancelled (NED) [N]
-        self.obs[:, 0] = np.nan  # not started (the first update starts each at a zero estimate)
+        self.obs = np.zeros((nv, 8))  # disturbance observers: z (in F), F ŵ (NED) [N], z_l, ŵ_l [N] (_observe_load_into, _observe_share_into)
+        self.obs[:, 0] = self.obs[:, 6] = np.nan  # not started (the first update starts each at a zero estimate)
         self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None
         self.ref_s = np.zeros(15)  # (r, v, a, j, p) the law used at the last update (written in place)

@@ -144,7 +144,7 @@ def _sdc(sc, *, trim, link):
 def _sdc_dob(sc, *, trim, link):
     from slungload.control.improved import SwingDampingController
 
-    return SwingDampingController(sc, link=link, dob=sc.dob.bandwidth)  # the SDC's [sdc] gains, [dob]'s observer
+    return SwingDampingController(sc, link=link, dob=sc.dob)  # the SDC's [sdc] gains, [dob]'s observer
 
 
 def _register_builtins() -> tuple[str, ...]:

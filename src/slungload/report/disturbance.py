@@ -23,7 +23,10 @@ sinusoid ζ = A e^{-σ t} cos(ω_d t + φ) + c, least squares, ratio σ/sqrt(σ�
 the RMS of |r_ref - r_CoG| after the start. Beside it the closed-loop swing mode's damping
 ratio of the linearised coupled loop (analysis/evaluation.py ``evaluate``: the sampled loop with the
 link delay and the actuator lag, what ``slungload tune`` and ``slungload analyze`` compute);
-the linearisation has no model of the VC's PX4 cascade, so the VC has none.
+the linearisation has no model of the VC's PX4 cascade, so the VC has none. "sdc-dob" is the SDC
+with its disturbance observers (control/improved.py ``_observe_into``): the same gains, plus each
+vehicle's estimate of the external force on the load (its suspension follows the acceleration
+that force gives the load) and on its own share of the formation (cancelled).
 """
 from __future__ import annotations
 
@@ -160,7 +163,8 @@ def measures(res, t0: float, zeta_ref=None, fit_from: float | None = None) -> di
 
 @functools.lru_cache(maxsize=None)
 def linear_swing_damping(controller: str) -> float:
-    """Closed-loop swing mode damping of the linearised sampled loop (NaN for the VC)."""
+    """Closed-loop swing mode damping of the linearised sampled loop (NaN for the VC; sdc-dob: the
+    SDC's blocks with its observers, analysis.linear ``_observer_blocks``)."""
     if controller == "vc":
         return float("nan")
     from slungload import load_scenario
@@ -168,7 +172,11 @@ def linear_swing_damping(controller: str) -> float:
 
     sc = load_scenario("tc1")
     try:
-        rep = evaluate(Context.of(sc), controller, sc.sdc if controller == "sdc" else sc.gains, with_tilt=False)
+        if controller in ("sdc", "sdc-dob"):
+            rep = evaluate(Context.of(sc), "sdc", sc.sdc, with_tilt=False,
+                           dob=sc.dob if controller == "sdc-dob" else None)
+        else:
+            rep = evaluate(Context.of(sc), controller, sc.gains, with_tilt=False)
     except Exception:  # noqa: BLE001 - an unlinearisable loop has no figure
         return float("nan")
     return float(rep.summary_sampled.get("swing_damping", float("nan")))

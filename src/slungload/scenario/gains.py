@@ -126,9 +126,13 @@ class ObserverGains:
     # vehicle's share of the momentum changes with the external force and its own command alone
     # (docs/improved-controller.md); in the plane and vertically the stiff cables' internal forces
     # would enter the estimate
-    bandwidth: Any = (2.0, 0.0, 0.0)  # λ along (n, b, z) [rad/s]
+    bandwidth: Any = (2.0, 0.0, 0.0)  # the share observer's λ along (n, b, z) [rad/s]
+    load_bandwidth: float = 2.0  # the load observer's λ_l (across the plane) [rad/s]; 0: none
+    load_lead: float = 1.0  # β: the fraction of the lead (h/g) ŵ_l/m_l that holds the load against its estimated force [-]
 
     def __post_init__(self):
         v = _vec(self, "bandwidth", 3)
         if np.any(v < 0):
             raise ScenarioError("dob.bandwidth", v.tolist(), "bandwidths must be non-negative (0: that axis unobserved)")
+        _num(self, "load_bandwidth", nonneg=True)
+        _num(self, "load_lead", nonneg=True, hi=1.0)

@@ -719,11 +719,12 @@ class Scenario:
                                 f"one [x, y, z] per vehicle: the number of vehicles must lie in "
                                 f"[{N_VEHICLES_MIN}, {N_VEHICLES_MAX}], got {nv}")
         check_plausible(self)
-        lam_dt = float(np.max(self.dob.bandwidth)) * self.sim.controller_dt
-        if self.controller == "sdc-dob" and not lam_dt < 1.0:
-            raise ScenarioError("dob.bandwidth", self.dob.bandwidth.tolist(),
-                                f"λ sim.controller_dt = {lam_dt:g} must be below 1 (the sampled observer's "
-                                "estimate then converges without overshoot, error factor 1 - λ dt per update)")
+        for nm, lam in (("bandwidth", float(np.max(self.dob.bandwidth))), ("load_bandwidth", self.dob.load_bandwidth)):
+            lam_dt = lam * self.sim.controller_dt
+            if self.controller == "sdc-dob" and not lam_dt < 1.0:
+                raise ScenarioError(f"dob.{nm}", getattr(self.dob, nm).tolist() if nm == "bandwidth" else lam,
+                                    f"λ sim.controller_dt = {lam_dt:g} must be below 1 (the sampled observer's "
+                                    "estimate then converges without overshoot, error factor 1 - λ dt per update)")
         if np.size(self.formation.a) > 0:
             a = np.hypot(self.formation.a[0], self.formation.a[1])
             if a >= 2 * self.cable.length:

@@ -31,8 +31,10 @@ def _make(**dob):
 
 
 def test_share_observer_converges_to_a_constant_force_as_its_sampled_solution():
-    """Each vehicle's momentum m v_i driven by its own command and a constant external force w_i:
-    v_i(k+1) = v_i(k) + dt ((u_i(k) - ū_i) + w_i)/m. The sampled observer's estimate then obeys
+    """Each vehicle's momentum m v_i driven by the thrust its stack delivers, f_i (the command
+    u_i - ū_i through the first-order lag τ = dob.command_lag, as the observer models it:
+    f(k+1) = f(k) + (dt/τ) (u_i(k) - ū_i - f(k))) and a constant external force w_i:
+    v_i(k+1) = v_i(k) + dt (f_i(k) + w_i)/m. The sampled observer's estimate then obeys
     ŵ(k+1) = ŵ(k) + λ dt (w - ŵ(k)) per axis of F from ŵ(0) = 0: ŵ(k) = w (1 - (1 - λ dt)^k),
     exactly; after 6 s the estimate is the force (to (1 - λ dt)^600) and it is what u_i lost."""
     lam = np.array([2.0, 1.0, 3.0])
@@ -42,6 +44,8 @@ def test_share_observer_converges_to_a_constant_force_as_its_sampled_solution():
     w = np.array([[6.0, -3.0, 2.0], [-1.0, 4.0, -5.0]])  # N, per vehicle
     rv, rl = TRIM.d_bar.copy(), TRIM.d_bar[0] + TRIM.c_bar[0]
     vv = np.zeros((2, 3))
+    f = np.zeros((2, 3))  # the delivered thrust beyond the trim [N]
+    tau = sc.dob.command_lag
     sdc = SwingDampingController(sc)  # the same law without the observers, on the same views
     n = 600
     for k in range(n + 1):
@@ -51,7 +55,8 @@ def test_share_observer_converges_to_a_constant_force_as_its_sampled_solution():
         expect = (w @ F) * (1.0 - (1.0 - lam * DT) ** k) @ F.T  # F diag(1 - (1 - λ dt)^k) F^T w
         np.testing.assert_allclose(ctrl.obs[:, 3:6], expect, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(u, u0 - expect, rtol=1e-12, atol=1e-8)
-        vv = vv + DT * ((u - TRIM.u_bar) + w) / m
+        vv = vv + DT * (f + w) / m
+        f = f + DT / tau * ((u - TRIM.u_bar) - f)
     # converged: within the slowest axis' remaining fraction (1 - λ_min dt)^n = 0.24 % of the force
     np.testing.assert_allclose(ctrl.obs[:, 3:6], w, rtol=0.0, atol=(1.0 - lam.min() * DT) ** n * np.abs(w).max())
     assert np.all(ctrl.obs[:, 7] == 0.0)  # the load observer is off (λ_l = 0)
@@ -118,15 +123,16 @@ def test_linearised_observers_are_the_kernels_one_step_map():
 
     sc = SC.replace(**{"dob.bandwidth": [2.0, 1.5, 3.0], "dob.load_bandwidth": 2.5, "dob.load_lead": 0.7})
     lc = controller_blocks(sc, "sdc", sc.sdc, dob=sc.dob)
-    assert lc.n_c == 8
+    assert lc.n_c == 11  # ι (3), z (3), f (3), z_l, ŵ_prev
     d = SDCDesign.from_scenario(sc, dob=sc.dob)
     cl = closed_loop(sc)
     rng = np.random.default_rng(5)
-    X = rng.normal(0.0, 0.1, 18)
-    xi = rng.normal(0.0, 1.0, (2, 8)) * np.array([0.05] * 3 + [5.0] * 5)
+    # small: the modelled thrust's slew limit (|ū_z| ω_max, not in the linear model) must not bind
+    X = rng.normal(0.0, 2e-3, 18)
+    xi = rng.normal(0.0, 2e-3, (2, 11)) * np.array([0.5] * 3 + [50.0] * 8)
     rv, vv, rl, vl = (np.ascontiguousarray(a) for a in pm.unpack_state(cl.x_trim + X))
-    obs = np.zeros((2, 8))
-    obs[:, 0:3], obs[:, 6:8] = xi[:, 3:6], xi[:, 6:8]
+    obs = np.zeros((2, 11))
+    obs[:, 0:3], obs[:, 8:11], obs[:, 6:8] = xi[:, 3:6], xi[:, 6:9], xi[:, 9:11]
     iota = xi[:, 0:3].copy()
     ref_s = np.concatenate([cl.r_ref, np.zeros(12)])
     u = sdc_step_kernel(rv, vv, np.stack([rl, rl]), np.stack([vl, vl]), ref_s, iota, obs, DT, 0.0, 0.0, d.consts)
@@ -136,5 +142,6 @@ def test_linearised_observers_are_the_kernels_one_step_map():
         np.testing.assert_allclose(du, sum(lc.D[i, b] @ Xb[b] for b in range(3)) + lc.C[i] @ xi[i],
                                    rtol=1e-6, atol=1e-6 * np.abs(du).max())
         xi_dot = sum(lc.E[i, b] @ Xb[b] for b in range(3)) + lc.G[i] @ xi[i] + lc.H[i] @ du
-        kernel_dot = np.concatenate([iota[i] - xi[i, 0:3], obs[i, 0:3] - xi[i, 3:6], obs[i, 6:8] - xi[i, 6:8]]) / DT
+        kernel_dot = np.concatenate([iota[i] - xi[i, 0:3], obs[i, 0:3] - xi[i, 3:6], obs[i, 8:11] - xi[i, 6:9],
+                                     obs[i, 6:8] - xi[i, 9:11]]) / DT
         np.testing.assert_allclose(kernel_dot, xi_dot, rtol=1e-6, atol=1e-6 * np.abs(xi_dot).max())

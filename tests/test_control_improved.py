@@ -412,7 +412,7 @@ def test_allocation_free_update_equals_the_array_version_bit_for_bit():
         g[0:3], g[3:6], g[6:9], g[9] = seq[0][0][0], 0.0, seq[0][0][2], 1.0
     i_old, i_new, i_into = (np.zeros((2, 3)) for _ in range(3))
     u_into, rs_into = np.empty((2, 3)), np.empty(15)
-    obs = np.full((2, 8), np.nan)  # the SDC's consts leave sdc-dob's observers off: never read nor written
+    obs = np.full((2, 11), np.nan)  # the SDC's consts leave sdc-dob's observers off: never read nor written
     n_chasing = 0
     for ref, views in seq:
         u_o, rs_o = _old_update_kernel(g_old, ref, dt, views, i_old, taus, c)

@@ -158,14 +158,15 @@ def controller_blocks(sc: Scenario, controller: str, gains=None, h: float = 1e-6
 def _observer_blocks(design, D, E, C, tau_own: float, tau_load: float, dt: float) -> LinearController:
     """The SDC's blocks (D, E, C; ξ_i = ι_i) with sdc-dob's observers (control/improved.py
     ``_observe_load_into``, ``_observe_share_into``; two vehicles):
-    ξ_i = [ι_i (3), z_i (the axes of F with λ_k > 0), z_l, ŵ_prev (if λ_l > 0)]; an axis without
-    an observer has no state (its z stays 0 in the kernel).
+    ξ_i = [ι_i (3), z_i and f_i (the axes of F with λ_k > 0), z_l, ŵ_prev (if λ_l > 0)]; an axis
+    without an observer has no state (its z stays 0 in the kernel); the slew limit of f is not
+    active in the small-signal loop.
 
     With P_i X = F^T (m v_i + (m_l/2) v_l) (the share's momentum), ŵ = z + Λ P_i X,
     ŵ_l = z_l + λ_l m_l n·v_l, k_l = β h/(g m_l)::
 
         ℓ_w = -k_l ŵ_l,  ℓ̇_w = -k_l (ŵ_l - ŵ_prev)/dt       join the SDC's ℓ, ℓ̇ (u_i, and δ_i in ι̇_i)
-        u_i -= F ŵ,   ż_i = -Λ (ŵ + F^T (u_i - ū_i))
+        u_i -= F ŵ,   ż_i = -Λ (ŵ + f_i),   ḟ_i = (F^T (u_i - ū_i) - f_i)/τ
         ż_l = -λ_l (ŵ_l - m_l (g/h) n·(r_l + τ_l v_l - r_i - τ_i v_i)),   ŵ_prev' = (ŵ_l - ŵ_prev)/dt
 
     (the last: the kernel's register of the previous estimate, ŵ_prev ← ŵ_l each update, as
@@ -183,8 +184,9 @@ def _observer_blocks(design, D, E, C, tau_own: float, tau_load: float, dt: float
     ax = [k for k in range(3) if lam[k] > 0.0]  # the observed axes of F
     na = len(ax)
     nl = 2 if ll > 0.0 else 0
-    nc = 3 + na + nl
-    za, zl, zp = slice(3, 3 + na), 3 + na, 4 + na
+    nc = 3 + 2 * na + nl
+    za, fa, zl, zp = slice(3, 3 + na), slice(3 + na, 3 + 2 * na), 3 + 2 * na, 4 + 2 * na
+    tau = float(design.dob.command_lag)
     Fa, La = F[:, ax], np.diag(lam[ax])
     k_l = float(design.dob.load_lead) * h / (G0 * ml)
     du_dl = hm * (design.K_p @ n + c[3] * n)  # ∂u_i/∂ℓ: K_p δ and k_q s
@@ -220,7 +222,9 @@ def _observer_blocks(design, D, E, C, tau_own: float, tau_load: float, dt: float
             w[:, 18 + 3:18 + 3 + na] += np.eye(na)  # ŵ = z + Λ P X
             U -= Fa @ w
             Xi[za] = -La @ w
-            H[i, za] = -La @ Fa.T
+            Xi[za, 18 + 3 + na:18 + 3 + 2 * na] -= La  # -Λ f
+            Xi[fa, 18 + 3 + na:18 + 3 + 2 * na] -= np.eye(na) / tau
+            H[i, fa] = Fa.T / tau
         for b in range(BODIES):
             D2[i, b] = U[:, 6 * b:6 * b + 6]
             E2[i, b] = Xi[:, 6 * b:6 * b + 6]

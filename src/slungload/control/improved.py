@@ -87,7 +87,9 @@ _C_DOB = 56  # the share observer's bandwidths λ along n, b, e_z [rad/s] (3)
 _C_DOB_M, _C_DOB_ML = 59, 60  # m [kg] and m_l/N [kg]: the masses of a vehicle's share of the momentum
 _C_LOB, _C_LFF = 61, 62  # the load observer's bandwidth λ_l [rad/s] and the fraction β of its lead [-]
 _C_LOAD_M, _C_GH = 63, 64  # m_l [kg] and g/h [1/s^2] (the pendulum's restoring pull per metre and kg)
-_C_HEAD = 65  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
+_C_DOB_TAU = 65  # the flight stack's lag the share observer models [s]
+_C_DOB_SLEW = 66  # the fastest change of the horizontal thrust it models, |ū_z| ω_max [N/s]
+_C_HEAD = 67  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
 _V_DBAR, _V_CBAR, _V_UBAR, _V_SIZE = 0, 3, 6, 9  # d̄_i (3), c̄_i (3), ū_i (3)
 
 
@@ -195,6 +197,9 @@ class SDCDesign:
                 c[_C_LOB], c[_C_LFF] = dob.load_bandwidth, dob.load_lead
         c[_C_DOB_M], c[_C_DOB_ML] = m, ml / nv
         c[_C_LOAD_M], c[_C_GH] = ml, G0 / h
+        c[_C_DOB_TAU] = dob.command_lag if dob is not None else 1.0
+        c[_C_DOB_SLEW] = float(np.mean(np.abs(trim.u_bar[:, 2]))) * math.radians(
+            min(sc.px4.MC_ROLLRATE_MAX, sc.px4.MC_PITCHRATE_MAX))
         for i in range(nv):
             o = _vehicle(i)
             c[o + _V_DBAR:o + _V_DBAR + 3] = trim.d_bar[i]
@@ -470,17 +475,24 @@ def _observe_share_into(i, v_i, v_l, dt, c, obs, u):
     """sdc-dob's share observer of vehicle i: cancel its estimate in u[i], then advance it.
 
     Vehicle i's share of the formation's momentum, p_i = m v_i + (m_l/N) v_l, changes as
-    ṗ_i = (u_i - ū_i) + w_i: its command's departure from the trim thrust plus w_i, the external
-    force on it and its share of the load's (the shares of the cable forces cancel, to first
-    order along n, exactly in their sum over the vehicles). Per axis k of F with bandwidth λ_k
-    (off where λ_k = 0)::
+    ṗ_i = f + w_i: the thrust its flight stack delivers beyond the trim thrust, f, plus w_i, the
+    external force on it and its share of the load's (the shares of the cable forces cancel, to
+    first order along n, exactly in their sum over the vehicles). The stack delivers the command
+    Δu = F^T (u_i - ū_i) (u_i as sent, after the cancellation u_i -= F ŵ) with a lag, modelled as
+    first order, f' = (Δu - f)/τ (``dob.command_lag``; the linearised loop's flight-stack lag), so
+    that the lag is not taken for a disturbance; across (n) and in (b) the plane no faster than
+    the thrust vector can tilt, |f'| <= |ū_z| ω_max (ω_max the smaller of MC_ROLLRATE_MAX and
+    MC_PITCHRATE_MAX): a command the stack cannot follow (the one-update spikes of a reference's
+    snap, fed forward through the lead) is not taken for a disturbance either. The limit is
+    not active in the small-signal (linearised) loop. Per axis k of F with bandwidth λ_k (off
+    where λ_k = 0)::
 
-        ŵ = z + λ p,   ż = -λ (ŵ + f),   f = Δu = F^T (u_i - ū_i)   =>   dŵ/dt = λ (w - ŵ)
+        ŵ = z + λ p,   ż = -λ (ŵ + f)   =>   dŵ/dt = λ (w - ŵ)
 
-    (u_i the command sent, after the cancellation u_i -= F ŵ): the estimate follows w as
-    λ/(s + λ), and a constant force is estimated with an error falling by 1 - λ dt per update
-    (forward Euler). obs[i, 0:6] = (z (in F), F ŵ (NED) [N]); obs[i, 0] NaN before the first
-    update, which starts z at -λ p (ŵ = 0).
+    the estimate follows w as λ/(s + λ), and a constant force is estimated with an error falling
+    by 1 - λ dt per update (forward Euler; f and z advance with the values at the update).
+    obs[i, 0:6] = (z (in F), F ŵ (NED) [N]), obs[i, 8:11] = f (in F); obs[i, 0] NaN before the
+    first update, which starts z at -λ p (ŵ = 0) and f at 0.
     """
     f = _C_FRAME
     ub = _C_HEAD + _V_SIZE * i + _V_UBAR
@@ -489,15 +501,22 @@ def _observe_share_into(i, v_i, v_l, dt, c, obs, u):
     l0, l1, l2 = c[_C_DOB], c[_C_DOB + 1], c[_C_DOB + 2]
     if math.isnan(obs[i, 0]):
         obs[i, 0], obs[i, 1], obs[i, 2] = -l0 * p0, -l1 * p1, -l2 * p2
+        obs[i, 8], obs[i, 9], obs[i, 10] = 0.0, 0.0, 0.0
     w0, w1, w2 = obs[i, 0] + l0 * p0, obs[i, 1] + l1 * p1, obs[i, 2] + l2 * p2  # ŵ in F
     for k in range(3):
         wk = w0 * c[f + 3 * k] + w1 * c[f + 3 * k + 1] + w2 * c[f + 3 * k + 2]  # (F ŵ)_k
         u[i, k] -= wk
         obs[i, 3 + k] = wk
     d0, d1, d2 = _in_frame(c, u[i, 0] - c[ub], u[i, 1] - c[ub + 1], u[i, 2] - c[ub + 2])
-    obs[i, 0] -= dt * l0 * (w0 + d0)
-    obs[i, 1] -= dt * l1 * (w1 + d1)
-    obs[i, 2] -= dt * l2 * (w2 + d2)
+    f0, f1, f2 = obs[i, 8], obs[i, 9], obs[i, 10]  # the delivered thrust, lagged
+    obs[i, 0] -= dt * l0 * (w0 + f0)
+    obs[i, 1] -= dt * l1 * (w1 + f1)
+    obs[i, 2] -= dt * l2 * (w2 + f2)
+    r = dt / c[_C_DOB_TAU]
+    step = c[_C_DOB_SLEW] * dt  # the most the horizontal thrust can change in one update [N]
+    obs[i, 8] = f0 + min(max(r * (d0 - f0), -step), step)
+    obs[i, 9] = f1 + min(max(r * (d1 - f1), -step), step)
+    obs[i, 10] = f2 + r * (d2 - f2)
 
 
 @njit(cache=True, inline="always")
@@ -536,7 +555,7 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, 
 @njit(cache=True)
 def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c):
     """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) and the
-    disturbance observers ``obs`` (N, 8) in place.
+    disturbance observers ``obs`` (N, 11) in place.
 
     Row i of r_own, v_own is vehicle i's own state and of r_load, v_load the load's state in
     vehicle i's view; each is predicted forward by its delay (tau_own, tau_load [s]) with its
@@ -580,7 +599,7 @@ def sdc_update_kernel(gov, ref, dt, views, iota, obs, taus, c):
     ref (3, 3): the reference's r, v, a; views (4, N, 3): per vehicle view, its own r and v and
     the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` (10,)
     keeps the last a_r in gov[6:9] (the rest is unused since the governor became a reference
-    kind); it, ``iota`` and the observers ``obs`` (N, 8) advance in place. Returns (u, ref_s).
+    kind); it, ``iota`` and the observers ``obs`` (N, 11) advance in place. Returns (u, ref_s).
     :func:`sdc_update_into` is the same update into caller-provided arrays.
     """
     u = np.empty((views.shape[1], 3))
@@ -627,7 +646,8 @@ class SwingDampingController:
         """Integrals to zero; the jerk estimate and the observers start from the first update."""
         nv = self.design.n_vehicles
         self.iota = np.zeros((nv, 3))  # integral terms [m/s^2]
-        self.obs = np.zeros((nv, 8))  # disturbance observers: z (in F), F ŵ (NED) [N], z_l, ŵ_l [N] (_observe_load_into, _observe_share_into)
+        self.obs = np.zeros((nv, 11))  # observers: z (in F), F ŵ (NED) [N], z_l, ŵ_l [N], f (in F) [N]
+        #                                (_observe_load_into, _observe_share_into)
         self.obs[:, 0] = self.obs[:, 6] = np.nan  # not started (the first update starts each at a zero estimate)
         self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None

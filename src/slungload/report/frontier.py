@@ -488,7 +488,7 @@ def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
     from slungload.argtypes import positive_int
 
     f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family",
-                              description="Fly the VC, the CTC and the SDC on every reference family (hi-fi plant)\n"
+                              description="Fly the VC, the CTC, the SDC and the SDC-DOB on every reference family (hi-fi plant)\n"
                                           "and give the fastest t_m per swing bound "
                                           f"({sum(len(v) for v in SWEEP.values()) * len(CONTROLLERS)} runs: quintic durations, PX4 limits,\n"
                                           "swing-limited and swing-optimal plans, the SDC governor) beside the physical bound.\n\n"

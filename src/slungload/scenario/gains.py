@@ -127,7 +127,10 @@ class ObserverGains:
     # (docs/improved-controller.md); in the plane and vertically the stiff cables' internal forces
     # would enter the estimate
     bandwidth: Any = (2.0, 0.0, 0.0)  # the share observer's λ along (n, b, z) [rad/s]
-    load_bandwidth: float = 2.0  # the load observer's λ_l (across the plane) [rad/s]; 0: none
+    load_bandwidth: float = 8.0  # the load observer's λ_l (across the plane) [rad/s]; 0: none
+    # the flight stack's lag from commanded to delivered thrust, first order (analysis/linear.py
+    # default_actuator_lag: 0.05 s in TC1 and TC2): the share observer models it
+    command_lag: float = 0.05  # [s]
     load_lead: float = 1.0  # β: the fraction of the lead (h/g) ŵ_l/m_l that holds the load against its estimated force [-]
 
     def __post_init__(self):
@@ -136,3 +139,4 @@ class ObserverGains:
             raise ScenarioError("dob.bandwidth", v.tolist(), "bandwidths must be non-negative (0: that axis unobserved)")
         _num(self, "load_bandwidth", nonneg=True)
         _num(self, "load_lead", nonneg=True, hi=1.0)
+        _num(self, "command_lag", positive=True)

@@ -719,6 +719,10 @@ class Scenario:
                                 f"one [x, y, z] per vehicle: the number of vehicles must lie in "
                                 f"[{N_VEHICLES_MIN}, {N_VEHICLES_MAX}], got {nv}")
         check_plausible(self)
+        if self.controller == "sdc-dob" and self.dob.command_lag < self.sim.controller_dt:
+            raise ScenarioError("dob.command_lag", self.dob.command_lag,
+                                f"must be at least sim.controller_dt = {self.sim.controller_dt:g} s (the observer's lag "
+                                "model advances by forward Euler at the controller's period)")
         for nm, lam in (("bandwidth", float(np.max(self.dob.bandwidth))), ("load_bandwidth", self.dob.load_bandwidth)):
             lam_dt = lam * self.sim.controller_dt
             if self.controller == "sdc-dob" and not lam_dt < 1.0:

@@ -120,7 +120,7 @@ def _sdc_state(sc: Scenario, trim, link: LinkParams, nv: int) -> tuple:
     one compilation)."""
     if sc.controller not in ("sdc", "sdc-dob"):
         return (np.zeros(1), np.zeros(10), np.zeros((nv, 3)), np.zeros(2), np.zeros((3, 3)), np.zeros((4, nv, 3)),
-                np.full(1, math.nan), np.zeros(15), np.zeros((nv, 8)))
+                np.full(1, math.nan), np.zeros(15), np.zeros((nv, 11)))
     ctrl = registry.make(sc, trim=trim, link=link)
     assert isinstance(ctrl, SwingDampingController)
     ctrl.reset()

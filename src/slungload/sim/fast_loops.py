@@ -131,7 +131,7 @@ def _sdc_update(t, view_r, view_v, view_rl, view_vl, ro, dt_nominal, sdc, u_out)
     state handling.
 
     sdc = (consts, gov (10,), iota (N, 3), taus (2,), ref (3, 3), views (4, N, 3), t_prev (1,),
-    ref_s (15,), obs (N, 8)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
+    ref_s (15,), obs (N, 11)), the object's attributes (``design.consts``, ``gov``, ``iota``, ``_taus``,
     ``_ref``, ``_views``, ``_t_prev`` with NaN for None, ``ref_s``, ``obs``); gov, iota, t_prev,
     ref_s, obs advance in place (the SDC and the SDC-DOB: its consts switch the observer on).
     """

@@ -131,7 +131,11 @@ class ObserverGains:
     # the flight stack's lag from commanded to delivered thrust, first order (analysis/linear.py
     # default_actuator_lag: 0.05 s in TC1 and TC2): the share observer models it
     command_lag: float = 0.05  # [s]
-    load_lead: float = 1.0  # β: the fraction of the lead (h/g) ŵ_l/m_l that holds the load against its estimated force [-]
+    # β: the fraction of the lead (h/g) ŵ_l/m_l that would hold the load against its estimated force [-].
+    # Below 1: each vehicle reads the load's pull relative to itself, so in the formation's twist
+    # (the vehicles displaced oppositely across the plane, the load at rest) it sees a force that
+    # is not there, and β = 1 would leave that mode no stiffness (a zero eigenvalue of the loop)
+    load_lead: float = 0.6
 
     def __post_init__(self):
         v = _vec(self, "bandwidth", 3)

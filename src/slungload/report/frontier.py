@@ -2,7 +2,7 @@
 
 ``slungload frontier SCENARIO [--zeta-max DEG] [--json] [--out DIR] [--workers N] [--quick]``
 
-For each controller (VC, CTC, SDC) and each reference family
+For each controller (VC, CTC, SDC, SDC-DOB) and each reference family
 
 - ``quintic``: minimum-jerk moves of ``reference.duration`` over a range of durations;
 - ``px4``: PX4's jerk-limited auto-mode profile over a range of limits (MPC_ACC_HOR = a,
@@ -23,7 +23,7 @@ with the physical bound: for a move over D across the cable plane at a swing of 
 t_m ≥ t_hold + 2 sqrt(D / (g tan ζ)) (summed segment by segment for a waypoint mission, each
 waypoint adding its hold), and, for a move of duration T, I_ζ ≥ ∫|ẍ|/g dt ≥ 2 D/(g T).
 
-The SDC flies the swing-limited and swing-optimal plans with ``reference.pendulum_lead = false``: it adds the same
+The SDC (and the SDC-DOB) flies the swing-limited and swing-optimal plans with ``reference.pendulum_lead = false``: it adds the same
 pendulum lead (h/g) ẍ itself (``sdc.lead = 1``), so every controller's vehicles are asked for
 the same motion; with the lead in the reference too it would lead twice.
 

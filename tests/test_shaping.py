@@ -314,7 +314,7 @@ def test_frontier_json_has_the_issues_keys(capsys):
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"zeta_max_deg", "bound_s", "best"}
     assert out["zeta_max_deg"] == 2.0 and out["bound_s"] == pytest.approx(swing_bound_time(15.0, 2.0))
-    assert [b["controller"] for b in out["best"]] == ["vc", "ctc", "sdc"]
+    assert [b["controller"] for b in out["best"]] == ["vc", "ctc", "sdc", "sdc-dob"]
     for b in out["best"]:
         assert set(b) == {"controller", "reference", "t_m", "zeta_max", "I_zeta"}
         if b["t_m"] is not None:

@@ -82,7 +82,14 @@ _C_FRAME = 35  # F, row-major (9)
 _C_ACC, _C_VEL, _C_JERK = 44, 47, 50  # governor budgets along n, b, e_z (3 each)
 _C_GKP, _C_GKV = 53, 54  # governor gains [1/s]
 _C_NV = 55  # N
-_C_HEAD = 56  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
+# sdc-dob's disturbance observers (_observe_load_into, _observe_share_into); every bandwidth 0: none (the SDC)
+_C_DOB = 56  # the share observer's bandwidths λ along n, b, e_z [rad/s] (3)
+_C_DOB_M, _C_DOB_ML = 59, 60  # m [kg] and m_l/N [kg]: the masses of a vehicle's share of the momentum
+_C_LOB, _C_LFF = 61, 62  # the load observer's bandwidth λ_l [rad/s] and the fraction β of its lead [-]
+_C_LOAD_M, _C_GH = 63, 64  # m_l [kg] and g/h [1/s^2] (the pendulum's restoring pull per metre and kg)
+_C_DOB_TAU = 65  # the flight stack's lag the share observer models [s]
+_C_DOB_SLEW = 66  # the fastest change of the horizontal thrust it models, |ū_z| ω_max [N/s]
+_C_HEAD = 67  # vehicle i's block starts at _C_HEAD + _V_SIZE i:
 _V_DBAR, _V_CBAR, _V_UBAR, _V_SIZE = 0, 3, 6, 9  # d̄_i (3), c̄_i (3), ū_i (3)
 
 
@@ -148,6 +155,7 @@ class SDCDesign:
     K_i: np.ndarray  # (3, 3) [1/s^3]
     consts: np.ndarray  # packed for the kernel
     swing: bool = True  # the formation has a swing direction n (see the module docstring)
+    dob: object = None  # ObserverGains of sdc-dob's disturbance observers, None: none (the SDC)
 
     @property
     def n_vehicles(self) -> int:
@@ -155,7 +163,8 @@ class SDCDesign:
 
     @classmethod
     def from_scenario(cls, sc: Scenario, gains: ImprovedGains | None = None,
-                      kz_scale: float | None = None) -> "SDCDesign":
+                      kz_scale: float | None = None, dob=None) -> "SDCDesign":
+        """``dob``: ObserverGains, sdc-dob's disturbance observers (``scenario.dob``); None: none, the SDC."""
         g = gains if gains is not None else sc.sdc
         s = sc.gains.kz_scale if kz_scale is None else float(kz_scale)
         trim = trim_for(sc)
@@ -182,6 +191,15 @@ class SDCDesign:
         c[_C_ACC:_C_ACC + 3], c[_C_VEL:_C_VEL + 3], c[_C_JERK:_C_JERK + 3] = g.acc_max, g.vel_max, g.jerk_max
         c[_C_GKP], c[_C_GKV] = g.gov_k_p, g.gov_k_v
         c[_C_NV] = nv
+        if dob is not None:
+            c[_C_DOB:_C_DOB + 3] = dob.bandwidth
+            if swing:  # the load observer needs the pendulum across the plane
+                c[_C_LOB], c[_C_LFF] = dob.load_bandwidth, dob.load_lead
+        c[_C_DOB_M], c[_C_DOB_ML] = m, ml / nv
+        c[_C_LOAD_M], c[_C_GH] = ml, G0 / h
+        c[_C_DOB_TAU] = dob.command_lag if dob is not None else 1.0
+        c[_C_DOB_SLEW] = float(np.mean(np.abs(trim.u_bar[:, 2]))) * math.radians(
+            min(sc.px4.MC_ROLLRATE_MAX, sc.px4.MC_PITCHRATE_MAX))
         for i in range(nv):
             o = _vehicle(i)
             c[o + _V_DBAR:o + _V_DBAR + 3] = trim.d_bar[i]
@@ -189,7 +207,7 @@ class SDCDesign:
             c[o + _V_UBAR:o + _V_UBAR + 3] = trim.u_bar[i]
         c.setflags(write=False)
         return cls(m=m, ml=ml, M=M, trim=trim, frame=F, h=h, gains=g, kz_scale=s,
-                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing)
+                   K_p=Kp, K_d=Kd, K_i=Ki, consts=c, swing=swing, dob=dob)
 
 
 # --------------------------------------------------------------------------- governor
@@ -345,9 +363,10 @@ def _law_row(c, p, a, d0, d1, d2, e0, e1, e2):
 
 
 @njit(cache=True, inline="always")
-def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
+def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c, lead_w, lead_w_dot):
     """:func:`sdc_force_kernel` returning the tuple (u_i (3), δ_i (3)); the vectors r_i, v_i,
-    r_l, v_l, iota_i may be arrays or 3-tuples."""
+    r_l, v_l, iota_i may be arrays or 3-tuples. ``lead_w``, ``lead_w_dot`` [m, m/s]: sdc-dob's
+    lead for the load's external force (:func:`_observe_load_into`), added to ℓ, ℓ̇ (0: the SDC)."""
     hm = c[_C_SHARE]
     na = 0.0
     nj = 0.0
@@ -359,6 +378,9 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     lead = c[_C_LEAD] * na  # ℓ
     lead_dot = c[_C_LEAD] * nj  # ℓ̇
     lead_dd = c[_C_LEAD] * ns  # ℓ̈
+    if lead_w != 0.0 or lead_w_dot != 0.0:
+        lead += lead_w
+        lead_dot += lead_w_dot
     s = lead
     sd = lead_dot
     cb = _C_HEAD + _V_SIZE * i + _V_CBAR
@@ -390,7 +412,7 @@ def sdc_force_kernel(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c):
     ``ref_s`` (15,) is the reference's (r_s, v_s, a_s, j_s, p_s); ``iota_i`` (3,) the integral term
     [m/s^2]; r_l, v_l the (predicted) load state. See the module docstring for the law.
     """
-    u, delta = _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c)
+    u, delta = _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c, 0.0, 0.0)
     return np.array(u), np.array(delta)
 
 
@@ -412,9 +434,96 @@ def sdc_force_reference(design: SDCDesign, i: int, r_i, v_i, r_l, v_l, ref_s, io
 
 
 @njit(cache=True, inline="always")
-def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c, u):
+def _observe_load_into(i, r_i, r_l, v_l, dt, c, obs):
+    """sdc-dob's load observer of vehicle i: its estimate's lead (ℓ_w, ℓ̇_w) [m, m/s]; advances it.
+
+    Across the cable plane (n; formations with a swing direction only). The load's momentum
+    along n, p_l = m_l n·v_l, changes as ṗ_l = -m_l (g/h) s_0 + w_l: the cables' restoring pull
+    on a load displaced by s_0 = n·(r_l - r_i - c̄_i) across the plane (a pendulum of length h
+    about the line through the vehicles, to first order) plus w_l, the external force on the
+    load along n (its drag in a gust). The load is the flat output with that force too:
+    x_p = x_l + (h/g) (ẍ_l - w_l/m_l), so the estimate joins the SDC's lead,
+
+        ℓ_w = -β (h/g) ŵ_l/m_l,   ℓ̇_w its backward difference over the update,
+
+    which moves the suspension upwind to where it holds the load against the force (β = 1), and
+    the swing term regulates about that geometry instead of fighting it. The observer is the first-order one
+    of :func:`_observe_share_into` with f = -m_l (g/h) s_0. obs[i, 6:8] = (z_l, ŵ_l [N]).
+    """
+    cb = _C_HEAD + _V_SIZE * i + _V_CBAR
+    ll = c[_C_LOB]
+    pl = 0.0
+    s0 = 0.0
+    for k in range(3):
+        pl += c[_C_N + k] * v_l[k]
+        s0 += c[_C_N + k] * (r_l[k] - r_i[k] - c[cb + k])
+    pl *= c[_C_LOAD_M]  # m_l n·v_l
+    if math.isnan(obs[i, 6]):  # the first update: a zero estimate
+        obs[i, 6] = -ll * pl
+        obs[i, 7] = 0.0
+    wl = obs[i, 6] + ll * pl
+    k_l = c[_C_LFF] / (c[_C_GH] * c[_C_LOAD_M])  # β h/(g m_l)
+    lw = -k_l * wl
+    lwd = -k_l * (wl - obs[i, 7]) / dt
+    obs[i, 7] = wl
+    obs[i, 6] -= dt * ll * (wl - c[_C_LOAD_M] * c[_C_GH] * s0)
+    return lw, lwd
+
+
+@njit(cache=True, inline="always")
+def _observe_share_into(i, v_i, v_l, dt, c, obs, u):
+    """sdc-dob's share observer of vehicle i: cancel its estimate in u[i], then advance it.
+
+    Vehicle i's share of the formation's momentum, p_i = m v_i + (m_l/N) v_l, changes as
+    ṗ_i = f + w_i: the thrust its flight stack delivers beyond the trim thrust, f, plus w_i, the
+    external force on it and its share of the load's (the shares of the cable forces cancel, to
+    first order along n, exactly in their sum over the vehicles). The stack delivers the command
+    Δu = F^T (u_i - ū_i) (u_i as sent, after the cancellation u_i -= F ŵ) with a lag, modelled as
+    first order, f' = (Δu - f)/τ (``dob.command_lag``; the linearised loop's flight-stack lag), so
+    that the lag is not taken for a disturbance; across (n) and in (b) the plane no faster than
+    the thrust vector can tilt, |f'| <= |ū_z| ω_max (ω_max the smaller of MC_ROLLRATE_MAX and
+    MC_PITCHRATE_MAX): a command the stack cannot follow (the one-update spikes of a reference's
+    snap, fed forward through the lead) is not taken for a disturbance either. The limit is
+    not active in the small-signal (linearised) loop. Per axis k of F with bandwidth λ_k (off
+    where λ_k = 0)::
+
+        ŵ = z + λ p,   ż = -λ (ŵ + f)   =>   dŵ/dt = λ (w - ŵ)
+
+    the estimate follows w as λ/(s + λ), and a constant force is estimated with an error falling
+    by 1 - λ dt per update (forward Euler; f and z advance with the values at the update).
+    obs[i, 0:6] = (z (in F), F ŵ (NED) [N]), obs[i, 8:11] = f (in F); obs[i, 0] NaN before the
+    first update, which starts z at -λ p (ŵ = 0) and f at 0.
+    """
+    f = _C_FRAME
+    ub = _C_HEAD + _V_SIZE * i + _V_UBAR
+    m, ml = c[_C_DOB_M], c[_C_DOB_ML]
+    p0, p1, p2 = _in_frame(c, m * v_i[0] + ml * v_l[0], m * v_i[1] + ml * v_l[1], m * v_i[2] + ml * v_l[2])
+    l0, l1, l2 = c[_C_DOB], c[_C_DOB + 1], c[_C_DOB + 2]
+    if math.isnan(obs[i, 0]):
+        obs[i, 0], obs[i, 1], obs[i, 2] = -l0 * p0, -l1 * p1, -l2 * p2
+        obs[i, 8], obs[i, 9], obs[i, 10] = 0.0, 0.0, 0.0
+    w0, w1, w2 = obs[i, 0] + l0 * p0, obs[i, 1] + l1 * p1, obs[i, 2] + l2 * p2  # ŵ in F
+    for k in range(3):
+        wk = w0 * c[f + 3 * k] + w1 * c[f + 3 * k + 1] + w2 * c[f + 3 * k + 2]  # (F ŵ)_k
+        u[i, k] -= wk
+        obs[i, 3 + k] = wk
+    d0, d1, d2 = _in_frame(c, u[i, 0] - c[ub], u[i, 1] - c[ub + 1], u[i, 2] - c[ub + 2])
+    f0, f1, f2 = obs[i, 8], obs[i, 9], obs[i, 10]  # the delivered thrust, lagged
+    obs[i, 0] -= dt * l0 * (w0 + f0)
+    obs[i, 1] -= dt * l1 * (w1 + f1)
+    obs[i, 2] -= dt * l2 * (w2 + f2)
+    r = dt / c[_C_DOB_TAU]
+    step = c[_C_DOB_SLEW] * dt  # the most the horizontal thrust can change in one update [N]
+    obs[i, 8] = f0 + min(max(r * (d0 - f0), -step), step)
+    obs[i, 9] = f1 + min(max(r * (d1 - f1), -step), step)
+    obs[i, 10] = f2 + r * (d2 - f2)
+
+
+@njit(cache=True, inline="always")
+def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u):
     """:func:`sdc_step_kernel` writing u (N, 3) in place."""
     lim = c[_C_ILIM]
+    observe = c[_C_DOB] > 0.0 or c[_C_DOB + 1] > 0.0 or c[_C_DOB + 2] > 0.0 or c[_C_LOB] > 0.0
     for i in range(u.shape[0]):
         ri = (r_own[i, 0] + tau_own * v_own[i, 0], r_own[i, 1] + tau_own * v_own[i, 1],
               r_own[i, 2] + tau_own * v_own[i, 2])
@@ -423,9 +532,14 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_l
         vi = (v_own[i, 0], v_own[i, 1], v_own[i, 2])
         vl = (v_load[i, 0], v_load[i, 1], v_load[i, 2])
         iota_i = (iota[i, 0], iota[i, 1], iota[i, 2])  # read before this step advances it
-        ui, di = _sdc_force(i, ri, vi, rl, vl, ref_s, iota_i, c)
+        lw, lwd = 0.0, 0.0
+        if observe:  # sdc-dob: the load's estimated external force joins the lead
+            lw, lwd = _observe_load_into(i, ri, rl, vl, dt, c, obs)
+        ui, di = _sdc_force(i, ri, vi, rl, vl, ref_s, iota_i, c, lw, lwd)
         d0, d1, d2 = di
         u[i, 0], u[i, 1], u[i, 2] = ui
+        if observe:  # and the share's estimated external force is cancelled
+            _observe_share_into(i, vi, vl, dt, c, obs, u)
         nrm = 0.0
         for p in range(3):
             ki = _C_KI + 3 * p
@@ -439,15 +553,18 @@ def _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_l
 
 
 @njit(cache=True)
-def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c):
-    """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) in place.
+def sdc_step_kernel(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c):
+    """Every vehicle's u (N, 3) [N] from its view; advances the integrals ``iota`` (N, 3) and the
+    disturbance observers ``obs`` (N, 11) in place.
 
     Row i of r_own, v_own is vehicle i's own state and of r_load, v_load the load's state in
     vehicle i's view; each is predicted forward by its delay (tau_own, tau_load [s]) with its
-    velocity. The integral is forward Euler, clamped in norm to the integral limit.
+    velocity. The integral is forward Euler, clamped in norm to the integral limit. With the
+    observers on (consts of ``SDCDesign.from_scenario(..., dob=ObserverGains)``) their estimates act
+    on u (:func:`_observe_load_into`, :func:`_observe_share_into`); off, ``obs`` is not read.
     """
     u = np.empty((r_own.shape[0], 3))
-    _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, dt, tau_own, tau_load, c, u)
+    _sdc_step_into(r_own, v_own, r_load, v_load, ref_s, iota, obs, dt, tau_own, tau_load, c, u)
     return u
 
 
@@ -468,26 +585,26 @@ def _reference_into(state, ref, dt, out):
 
 
 @njit(cache=True, inline="always")
-def sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s):
+def sdc_update_into(gov, ref, dt, views, iota, obs, taus, c, u, ref_s):
     """:func:`sdc_update_kernel` without allocation: writes u (N, 3) [N] and the reference as
     the law uses it, (r_s, v_s, a_s, j_s, p_s) ref_s (15,), into the caller's arrays."""
     _reference_into(gov, ref, dt, ref_s)
-    _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, dt, taus[0], taus[1], c, u)
+    _sdc_step_into(views[0], views[1], views[2], views[3], ref_s, iota, obs, dt, taus[0], taus[1], c, u)
 
 
 @njit(cache=True)
-def sdc_update_kernel(gov, ref, dt, views, iota, taus, c):
+def sdc_update_kernel(gov, ref, dt, views, iota, obs, taus, c):
     """One 100 Hz update: the reference's jerk over the period, then every vehicle's u (N, 3) [N].
 
     ref (3, 3): the reference's r, v, a; views (4, N, 3): per vehicle view, its own r and v and
     the load's r and v; taus (2,): the own and the load's prediction horizons [s]. ``gov`` (10,)
     keeps the last a_r in gov[6:9] (the rest is unused since the governor became a reference
-    kind) and ``iota`` advance in place. Returns (u, ref_s). :func:`sdc_update_into` is the same update
-    into caller-provided arrays.
+    kind); it, ``iota`` and the observers ``obs`` (N, 11) advance in place. Returns (u, ref_s).
+    :func:`sdc_update_into` is the same update into caller-provided arrays.
     """
     u = np.empty((views.shape[1], 3))
     ref_s = np.empty(15)
-    sdc_update_into(gov, ref, dt, views, iota, taus, c, u, ref_s)
+    sdc_update_into(gov, ref, dt, views, iota, obs, taus, c, u, ref_s)
     return u, ref_s
 
 
@@ -508,12 +625,14 @@ class SwingDampingController:
         ``sensors.payload_source = "link"``, or 'uniform' mode), and in 'uniform' mode the own
         state too, are predicted forward by ``link.delay`` with their velocities
     kz_scale : float, optional  override ``scenario.gains.kz_scale``
+    dob : ObserverGains, optional  sdc-dob's disturbance observers (``controller = "sdc-dob"``:
+        ``scenario.dob``, :func:`_observe_load_into`, :func:`_observe_share_into`); None: none (the SDC)
     """
 
     def __init__(self, scenario: Scenario, gains: ImprovedGains | None = None,
-                 link: LinkParams | None = None, kz_scale: float | None = None):
+                 link: LinkParams | None = None, kz_scale: float | None = None, dob=None):
         self.scenario = scenario
-        self.design = SDCDesign.from_scenario(scenario, gains, kz_scale)
+        self.design = SDCDesign.from_scenario(scenario, gains, kz_scale, dob)
         link = scenario.link if link is None else link
         g = self.design.gains
         tau = float(link.delay) if g.predict else 0.0
@@ -524,9 +643,12 @@ class SwingDampingController:
         self.reset()
 
     def reset(self) -> None:
-        """Integrals to zero; the jerk estimate starts from the first reference sample."""
+        """Integrals to zero; the jerk estimate and the observers start from the first update."""
         nv = self.design.n_vehicles
         self.iota = np.zeros((nv, 3))  # integral terms [m/s^2]
+        self.obs = np.zeros((nv, 11))  # observers: z (in F), F ŵ (NED) [N], z_l, ŵ_l [N], f (in F) [N]
+        #                                (_observe_load_into, _observe_share_into)
+        self.obs[:, 0] = self.obs[:, 6] = np.nan  # not started (the first update starts each at a zero estimate)
         self.gov = np.zeros(10)  # gov[6:9]: the last reference acceleration (the rest unused)
         self._t_prev = None
         self.ref_s = np.zeros(15)  # (r, v, a, j, p) the law used at the last update (written in place)
@@ -553,5 +675,5 @@ class SwingDampingController:
             vb[0, i], vb[1, i] = view.r_vehicles[i], view.v_vehicles[i]
             vb[2, i], vb[3, i] = view.r_load, view.v_load
         u = np.empty((nv, 3))  # fresh: the set-points keep its rows
-        sdc_update_into(self.gov, rb, dt, vb, self.iota, self._taus, self.design.consts, u, self.ref_s)
+        sdc_update_into(self.gov, rb, dt, vb, self.iota, self.obs, self._taus, self.design.consts, u, self.ref_s)
         return [ThrustSetpoint(force=u[i], yaw=0.0) for i in range(nv)]

@@ -147,8 +147,14 @@ def _ctc_cog(sc, *, trim, link):
     return CoGPathCTC(sc)
 
 
+def _sdc_dob(sc, *, trim, link):
+    from slungload.control.improved import SwingDampingController
+
+    return SwingDampingController(sc, link=link, dob=sc.dob)  # the SDC's [sdc] gains, [dob]'s observer
+
+
 def _register_builtins() -> tuple[str, ...]:
-    from slungload.scenario.gains import CTCGains, ImprovedGains
+    from slungload.scenario.gains import CTCGains, ImprovedGains, ObserverGains
 
     register("ctc", _ctc, plants=PLANTS, vehicles=(2, 2), params=CTCGains, section="gains",
              description="the paper's Cooperative Transportation Controller (31)-(38)")
@@ -158,6 +164,9 @@ def _register_builtins() -> tuple[str, ...]:
              description="swing-damping cooperative controller (not in the paper, docs/improved-controller.md)")
     register("ctc-cog", _ctc_cog, plants=PLANTS, vehicles=(2, 2), params=CTCGains, section="gains",
              description="the CTC with its slow loop on the plan's CoG path (not in the paper, control/ctc_cog.py)")
+    register("sdc-dob", _sdc_dob, plants=PLANTS, vehicles=(2, 8), params=ObserverGains, section="dob",
+             description="the SDC ([sdc] gains) with a disturbance observer per vehicle cancelling the external "
+                         "force it estimates ([dob]; not in the paper, docs/improved-controller.md)")
     return tuple(_REGISTRY)
 
 

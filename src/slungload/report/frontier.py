@@ -2,7 +2,7 @@
 
 ``slungload frontier SCENARIO [--zeta-max DEG] [--json] [--out DIR] [--workers N] [--quick]``
 
-For each controller (VC, CTC, SDC) and each reference family
+For each controller (VC, CTC, SDC, SDC-DOB) and each reference family
 
 - ``quintic``: minimum-jerk moves of ``reference.duration`` over a range of durations;
 - ``px4``: PX4's jerk-limited auto-mode profile over a range of limits (MPC_ACC_HOR = a,
@@ -25,7 +25,7 @@ with the physical bound: for a move over D across the cable plane at a swing of 
 t_m ≥ t_hold + 2 sqrt(D / (g tan ζ)) (summed segment by segment for a waypoint mission, each
 waypoint adding its hold), and, for a move of duration T, I_ζ ≥ ∫|ẍ|/g dt ≥ 2 D/(g T).
 
-The SDC flies the swing-limited and swing-optimal plans with ``reference.pendulum_lead = false``: it adds the same
+The SDC (and the SDC-DOB) flies the swing-limited and swing-optimal plans with ``reference.pendulum_lead = false``: it adds the same
 pendulum lead (h/g) ẍ itself (``sdc.lead = 1``), so every controller's vehicles are asked for
 the same motion; with the lead in the reference too it would lead twice.
 
@@ -50,9 +50,10 @@ from slungload.control.shaping import swing_bound_time
 from slungload.report.runs import OK, RunPlan
 from slungload.scenario.spec import G0
 
-CONTROLLERS = ("vc", "ctc", "sdc")
-LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC"}
-COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green"}
+CONTROLLERS = ("vc", "ctc", "sdc", "sdc-dob")
+LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC", "sdc-dob": "SDC-DOB"}
+COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green", "sdc-dob": "tab:purple"}
+OWN_LEAD = ("sdc", "sdc-dob")  # the controllers that add the pendulum lead in their own law (sdc.lead)
 MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "swing-optimal": "v", "sdc-governor": "D"}
 
 # sweep values per family; single moves (TC1) and waypoint missions (per-segment values)
@@ -131,7 +132,7 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     if family == "swing-limited":
         over = {"reference.kind": "swing-limited", "reference.zeta_max_deg": float(value[0]),
                 "reference.lead_acc_ratio": float(value[1])}
-        if controller == "sdc":
+        if controller in OWN_LEAD:
             over["reference.pendulum_lead"] = False  # the SDC adds the lead itself (sdc.lead)
         return over
     if family == "swing-optimal":
@@ -139,7 +140,7 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
                 "reference.lead_acc_ratio": float(value[1]), "reference.preview": float(value[2])}
         if len(value) > 3:  # the suspension points' bound (default MPC_ACC_HOR)
             over["reference.lead_acc_max"] = value[3]
-        if controller == "sdc":
+        if controller in OWN_LEAD:
             over["reference.pendulum_lead"] = False
         return over
     if family == "sdc-governor":
@@ -497,7 +498,7 @@ def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
     from slungload.argtypes import positive_int
 
     f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family",
-                              description="Fly the VC, the CTC and the SDC on every reference family (hi-fi plant)\n"
+                              description="Fly the VC, the CTC, the SDC and the SDC-DOB on every reference family (hi-fi plant)\n"
                                           "and give the fastest t_m per swing bound "
                                           f"({sum(len(v) for v in SWEEP.values()) * len(CONTROLLERS)} runs: quintic durations, PX4 limits,\n"
                                           "swing-limited and swing-optimal plans, the SDC governor) beside the physical bound.\n\n"

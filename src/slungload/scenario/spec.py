@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.scenario.gains import CTCGains, ImprovedGains  # noqa: F401  (the [gains] and [sdc] tables)
+from slungload.scenario.gains import CTCGains, ImprovedGains, ObserverGains  # noqa: F401  ([gains], [sdc], [dob])
 from slungload.scenario.validate import CannotHoverError, ScenarioError, _choice, _given, _num, _set, _vec  # noqa: F401
 
 G0 = 9.80665  # standard gravity [m/s^2]
@@ -691,7 +691,7 @@ class Scenario:
     name: str
     description: str
     model: str  # 'pointmass' | 'hifi'
-    controller: str  # 'ctc' | 'vc' | 'sdc'
+    controller: str  # 'ctc' | 'vc' | 'sdc' | 'sdc-dob' (control/registry.py)
     vehicle: VehicleParams
     rotor: RotorParams
     rotor_layout: RotorLayout
@@ -709,6 +709,7 @@ class Scenario:
     sensors: SensorParams = field(default_factory=SensorParams)
     link: LinkParams = field(default_factory=LinkParams)
     sdc: ImprovedGains = field(default_factory=ImprovedGains)  # swing-damping controller (not in the paper)
+    dob: ObserverGains = field(default_factory=ObserverGains)  # sdc-dob's disturbance observer (not in the paper)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)  # on-board load estimator (issue 16)
     drag: bool = True  # aerodynamic drag on vehicles and load in the plant
 
@@ -730,6 +731,16 @@ class Scenario:
                                 f"one [x, y, z] per vehicle: the number of vehicles must lie in "
                                 f"[{N_VEHICLES_MIN}, {N_VEHICLES_MAX}], got {nv}")
         check_plausible(self)
+        if self.controller == "sdc-dob" and self.dob.command_lag < self.sim.controller_dt:
+            raise ScenarioError("dob.command_lag", self.dob.command_lag,
+                                f"must be at least sim.controller_dt = {self.sim.controller_dt:g} s (the observer's lag "
+                                "model advances by forward Euler at the controller's period)")
+        for nm, lam in (("bandwidth", float(np.max(self.dob.bandwidth))), ("load_bandwidth", self.dob.load_bandwidth)):
+            lam_dt = lam * self.sim.controller_dt
+            if self.controller == "sdc-dob" and not lam_dt < 1.0:
+                raise ScenarioError(f"dob.{nm}", getattr(self.dob, nm).tolist() if nm == "bandwidth" else lam,
+                                    f"λ sim.controller_dt = {lam_dt:g} must be below 1 (the sampled observer's "
+                                    "estimate then converges without overshoot, error factor 1 - λ dt per update)")
         if np.size(self.formation.a) > 0:
             a = np.hypot(self.formation.a[0], self.formation.a[1])
             if a >= 2 * self.cable.length:

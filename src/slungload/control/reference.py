@@ -10,7 +10,7 @@ r_r + d̄_i (Section 3.3.2). Kinds (``ReferenceSpec.kind``):
   the profile PX4's auto mode flies between two stops: speed <= MPC_XY_CRUISE, acceleration
   <= MPC_ACC_HOR, jerk <= MPC_JERK_AUTO.
 
-- ``'sdc-governor'``, ``'swing-limited'``, ``'swing-optimal'``: shaped references (slungload.control.shaping),
+- ``'sdc-governor'``, ``'swing-limited'``, ``'swing-optimal'``, ``'closed-loop-optimal'``: shaped references (slungload.control.shaping),
   computed once per segment before the flight and flown as a :class:`TabulatedSegment` (r, v, a
   sampled at the controller period, quintic Hermite between samples), the one generic kind
   both engines interpolate. Any controller flies them; none changes its reference.
@@ -675,7 +675,7 @@ def base_segment(kind: str, p0, p1, t0: float, duration: float, px4: PX4Params) 
 
 
 # reference kinds tabulated once per segment by slungload.control.shaping before the flight
-SHAPED_KINDS = ("sdc-governor", "swing-limited", "swing-optimal")
+SHAPED_KINDS = ("sdc-governor", "swing-limited", "swing-optimal", "closed-loop-optimal")
 
 
 def make_reference(spec: ReferenceSpec, cog0, d_bar, px4: PX4Params, scenario=None) -> Reference:

@@ -621,6 +621,7 @@ class Shaper:
     depth: float  # [m] pendulum depth across the plane
     gains: object  # ImprovedGains (the governor's budgets)
     lead_acc_max: float | None = None  # [m/s^2] the suspension points' bound across the plane (None: MPC_ACC_HOR)
+    loop: object = None  # 'closed-loop-optimal': the linearised closed loop it plans for (control.clplan.LinearLoop)
 
     @classmethod
     def for_scenario(cls, sc: Scenario, spec: ReferenceSpec | None = None, px4: PX4Params | None = None) -> "Shaper":
@@ -630,11 +631,24 @@ class Shaper:
         trim = trim_for(sc)
         frame, depth = formation_frame(trim)
         spec, px4 = spec or sc.reference, px4 or sc.px4
+        loop = None
+        if spec.kind == "closed-loop-optimal":
+            from slungload.control.clplan import linear_loop
+
+            loop = linear_loop(sc, spec.closed_loop)
         return cls(spec=spec, px4=px4, h=float(sc.sim.controller_dt), frame=frame, depth=depth, gains=sc.sdc,
-                   lead_acc_max=lead_acc_bound(sc, spec, px4, trim, frame[:, 0]))
+                   lead_acc_max=lead_acc_bound(sc, spec, px4, trim, frame[:, 0]), loop=loop)
 
     def plan(self, p0, p1) -> SegmentPlan:
-        """The plan of p0 -> p1: kind 'swing-optimal' (LP), otherwise 'swing-limited'."""
+        """The plan of p0 -> p1: kind 'swing-optimal' (LP), 'closed-loop-optimal' (LP on the
+        closed loop, control/clplan.py), otherwise 'swing-limited'."""
+        if self.spec.kind == "closed-loop-optimal":
+            from slungload.control import clplan
+
+            p_max = self.px4.MPC_ACC_HOR if self.lead_acc_max is None else self.lead_acc_max
+            return clplan.closed_loop_segment(self.loop, p0, p1, self.frame[:, 0], self.spec.zeta_max_deg,
+                                              self.spec.zeta_margin_deg, self.px4, p_max, n_grid=clplan.CL_GRID,
+                                              tail=clplan.CL_TAIL)
         if self.spec.kind == "swing-optimal":
             return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
                                    self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max,
@@ -643,7 +657,7 @@ class Shaper:
                             self.spec.pendulum_lead, self.spec.lead_acc_ratio, lead_acc_max=self.lead_acc_max)
 
     def tabulate(self, p0, p1) -> tuple[float, np.ndarray]:
-        if self.spec.kind in ("swing-limited", "swing-optimal"):
+        if self.spec.kind in ("swing-limited", "swing-optimal", "closed-loop-optimal"):
             plan = self.plan(p0, p1)
             m = max(1, int(math.ceil(plan.duration / self.h - 1e-9)))
             t = np.arange(m + 1) * self.h

@@ -529,7 +529,8 @@ class LinkParams:
 
 # --------------------------------------------------------------------------- mission
 # reference.kind and reference.base (the one list: the CLI's --reference choices are these)
-REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal")
+REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal", "closed-loop-optimal")
+CLOSED_LOOPS = ("ctc",)  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
 REFERENCE_BASES = ("step", "quintic", "px4")
 LEAD_ACC_MAX_WORDS = ("MPC_ACC_HOR", "authority")  # reference.lead_acc_max's named bounds
 
@@ -547,7 +548,10 @@ class ReferenceSpec:
     was separated), 'swing-limited' (the load's own motion planned with its swing within
     ``zeta_max_deg``, the reference point leading it by the pendulum's (h/g) a) and
     'swing-optimal' (the same bounds, the time-optimal plan found by a linear programme, with
-    the reference point's jerk across the plane bounded by ``jerk_max`` when it is > 0).
+    the reference point's jerk across the plane bounded by ``jerk_max`` when it is > 0) and
+    'closed-loop-optimal' (the time-optimal reference point for the ``closed_loop`` controller's
+    linearised closed loop: its predicted swing within ``zeta_max_deg - zeta_margin_deg``, its
+    predicted state at rest when the reference arrives; slungload.control.clplan).
     ``preview`` (both swing planners): the tabulated acceleration (the feed-forward) is read
     that many seconds ahead of r and v, for the flight stack's lag.
     ``waypoints`` empty: single move by ``offset`` from the
@@ -567,6 +571,8 @@ class ReferenceSpec:
     # [m/s^2], "MPC_ACC_HOR" (PX4's trajectory-generator limit, the default) or "authority" (the
     # vehicles' own tilt/thrust authority with their load share, halved: control/shaping.py)
     lead_acc_max: Any = "MPC_ACC_HOR"
+    closed_loop: str = "ctc"  # 'closed-loop-optimal': whose linearised closed loop the plan is made for
+    zeta_margin_deg: float = 0.0  # 'closed-loop-optimal': the predicted swing is held below zeta_max_deg minus this [deg]
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -582,6 +588,11 @@ class ReferenceSpec:
         _num(self, "lead_acc_ratio", positive=True, hi=100.0)
         _num(self, "jerk_max", nonneg=True, hi=1000.0)
         _num(self, "preview", nonneg=True, hi=2.0)
+        _choice(self, "closed_loop", set(CLOSED_LOOPS))
+        _num(self, "zeta_margin_deg", nonneg=True, hi=30.0)
+        if not self.zeta_margin_deg < self.zeta_max_deg:
+            raise ScenarioError("reference.zeta_margin_deg", self.zeta_margin_deg,
+                                f"must be below reference.zeta_max_deg = {self.zeta_max_deg:g} (it leaves no swing to plan with)")
         if isinstance(self.lead_acc_max, str):
             if self.lead_acc_max not in LEAD_ACC_MAX_WORDS:
                 raise ScenarioError("lead_acc_max", self.lead_acc_max,

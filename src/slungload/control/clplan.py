@@ -1,0 +1,335 @@
+"""``reference.kind = "closed-loop-optimal"``: the time-optimal rest-to-rest reference for a
+controller's linearised closed loop (not in the paper).
+
+The swing planners of :mod:`slungload.control.shaping` plan the load's motion as a free pendulum
+and hand the controller the suspension points' path; the controller's own closed loop then adds
+to the planned swing (the paper CTC by 5.8 % on TC1's 1.85° plan, docs/improved-controller.md)
+and leaves a residual swing and tracking error that settle after the plan ends (t_m ≈ 0.4 s
+after it). This planner plans the REFERENCE POINT r_r itself, for the closed loop it will be
+flown in, so the bounds hold for the predicted flight, not for the pendulum.
+
+What is linearised. ``reference.closed_loop = "ctc"``: the design-model plant (three point
+masses on visco-elastic cables, no drag) with the continuous-time CTC (31)-(38) in the loop,
+linearised about the trim (:func:`slungload.analysis.closed_loop.closed_loop_jacobian`, A, 18 x 18,
+state X = [r_1, v_1, r_2, v_2, r_l, v_l]). The CTC reads the reference through ρ = r_r - r,
+σ = v_r - ṙ, δ_i = r_r + d̄_i - r_i, ε_i = v_r - v_i (no acceleration feed-forward), so with
+X_dev the deviation from the trim
+
+    Ẋ_dev = A X_dev + B_r r_r + B_v v_r,   B_r = -A S_p,   B_v = -A S_v (position rows zeroed),
+
+S_p (S_v) placing one vector in every position (velocity) block: moving the reference and every
+position together is an equilibrium (translation invariance), and a common velocity changes
+no relative velocity of the plant. The reference moves along the segment, r_r = p_0 + u s(t),
+v_r = u ṡ. In the error coordinates e = X_dev - S_p u s (positions about the moving trim,
+velocities absolute)
+
+    ė = A e + (B_v - S_p) u ṡ                                                     (CL1)
+
+driven by the reference's speed alone. s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
+under a piecewise-constant crackle w = s⁽⁵⁾ on N = ``CL_GRID`` equal steps of T/N (the
+reference's acceleration is then continuous, as with the swing-optimal plan, and a controller
+that takes it as feed-forward sees no jump). z = [e; s, ..., s⁗] (23) is discretised exactly
+(zero-order hold on w, matrix exponential): z_{k+1} = Φ z_k + Γ w_k, z_0 = 0, and every output
+y_k = C z_k is linear in w: y_k = Σ_{j<k} C Φ^{k-1-j} Γ w_j (the Markov parameters, computed
+once per T). The outputs, at every grid point k = 0..N + M (M = ``CL_TAIL`` steps after the
+plan, w = 0 there):
+
+- the swing ζ (:func:`slungload.metrics.indicators.swing_angle` linearised about the trim, by
+  central differences of that one function): |ζ_k| ≤ ζ_max - ``reference.zeta_margin_deg``;
+- every vehicle's acceleration (rows v̇_i of A e + B_v u ṡ): across the cable plane
+  |n·v̇_i| ≤ P_max (``reference.lead_acc_max`` resolved, :func:`shaping.lead_acc_bound`), along
+  the segment |u·v̇_i| ≤ P_max/|n·u| (the swing-optimal plan's bound on the suspension points;
+  MPC_ACC_HOR's segment limit for a move in the plane);
+- the reference's speed |ṡ_k| ≤ the segment's MPC_XY_CRUISE / vertical limit;
+- terminal: the reference at rest on the target at T (s_N = D, ṡ_N..s⁗_N = 0), and the
+  predicted closed-loop state at rest from T on: |e_k,i| ≤ ``CL_REST`` [m, m/s] for every
+  component, k = N..N + M. The t_m criterion |[x; z]| (ρ, σ, δ_i, ε_i) is linear in e and ṡ,
+  so it is at most sqrt(18)·(1 + m-weights)·CL_REST ≪ 0.25 there: t_m ≈ t_start + T.
+
+For a given T this is an LP feasibility problem (HiGHS, interior point; rows scaled by their
+bounds); T is bisected to ``shaping.OPT_REL_TOL`` between the swing bound 2 sqrt(D/(g tan ζ_b))
+(across the plane) and a feasible duration, and at the shortest feasible T the plan with the
+least peak |w| is kept. The plan is exact for the linear model at the grid points; between them
+the bounds hold to the interpolation error (the tests check it on a fine grid). The swing
+bound is linear (the small-angle ζ), so a margin in degrees covers what the linear model leaves
+out (drag, the hi-fi vehicles' attitude and motor dynamics, the link delay, the sampled
+controller); docs/improved-controller.md gives the measured overshoot.
+
+A waypoint mission is planned per segment, from rest to rest (the closed loop is translation
+invariant, so one A serves every segment; the waypoint rule's hold lets it come to rest).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slungload.scenario.spec import CLOSED_LOOPS, G0, PX4Params, Scenario, ScenarioError
+
+CL_GRID = 200  # grid steps of the closed-loop-optimal plan (its crackle is constant on each)
+CL_TAIL = 100  # grid steps after the plan's end on which the predicted flight must stay at rest (> 1 swing period)
+CL_REST_SHARE = 0.8  # share of the t_m threshold (MANEUVER_THRESHOLD) the predicted |[x; z]| may use from T on
+
+
+@dataclass(frozen=True)
+class LinearLoop:
+    """A controller's closed loop linearised about the trim, as the planner needs it.
+
+    A : (18, 18)  ∂Ẋ/∂X (closed_loop_jacobian)
+    B_v : (18, 3)  the reference velocity's input matrix (B_v above)
+    S_p : (18, 3)  one vector placed in every position block
+    zeta_grad : (18,)  ∂ζ/∂X of the swing angle at the trim [rad per m] (velocity entries 0)
+    weights : (3,)  the CoG's weights m/M, m/M, m_l/M
+    name : str  reference.closed_loop
+    """
+
+    A: np.ndarray
+    B_v: np.ndarray
+    S_p: np.ndarray
+    zeta_grad: np.ndarray
+    weights: tuple  # (m_1, m_2, m_l)/M: the CoG's weights
+    name: str
+
+    @property
+    def key(self) -> tuple:
+        return (self.name, self.A.tobytes(), self.zeta_grad.tobytes())
+
+
+def linear_loop(sc: Scenario, name: str = "ctc") -> LinearLoop:
+    """The linearised closed loop ``name`` of the scenario (module docstring)."""
+    if name not in CLOSED_LOOPS:
+        raise ScenarioError("reference.closed_loop", name, f"expected one of {', '.join(CLOSED_LOOPS)}")
+    if sc.n_vehicles != 2:
+        raise ScenarioError("reference.kind", "closed-loop-optimal",
+                            f"the CTC's linearised loop is written for two vehicles, the scenario has {sc.n_vehicles}")
+    from slungload.analysis.closed_loop import closed_loop, closed_loop_jacobian
+    from slungload.metrics.indicators import swing_angle
+    from slungload.model import pointmass as pm
+
+    cl = closed_loop(sc)
+    A = closed_loop_jacobian(cl)
+    S_p, S_v = np.zeros((18, 3)), np.zeros((18, 3))
+    for s in (0, 6, 12):
+        S_p[s:s + 3], S_v[s + 3:s + 6] = np.eye(3), np.eye(3)
+    B_v = -A @ S_v
+    for s in (0, 6, 12):
+        B_v[s:s + 3] = 0.0
+    grad = np.zeros(18)
+    step = 1e-6 * max(1.0, float(np.max(np.abs(cl.x_trim))))
+    for i in (0, 1, 2, 6, 7, 8, 12, 13, 14):
+        hi, lo = cl.x_trim.copy(), cl.x_trim.copy()
+        hi[i] += step
+        lo[i] -= step
+        zh = swing_angle(*(lambda q: (q[0], q[2]))(pm.unpack_state(hi)))
+        zl = swing_angle(*(lambda q: (q[0], q[2]))(pm.unpack_state(lo)))
+        grad[i] = (float(zh) - float(zl)) / (2.0 * step)
+    d = cl.design
+    return LinearLoop(A, B_v, S_p, grad, (d.m / d.M, d.m / d.M, d.ml / d.M), name)
+
+
+def _augmented(loop: LinearLoop, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A_z, b_z) of z = [e (18); s, ṡ, s̈, s⃛, s⁗] under the crackle w, (CL1)."""
+    Az = np.zeros((23, 23))
+    Az[:18, :18] = loop.A
+    Az[:18, 19] = (loop.B_v - loop.S_p) @ u
+    for i in range(4):
+        Az[18 + i, 19 + i] = 1.0
+    bz = np.zeros(23)
+    bz[22] = 1.0
+    return Az, bz
+
+
+def _outputs(loop: LinearLoop, u: np.ndarray, n: np.ndarray) -> dict:
+    """Output rows C on z: 'zeta' (1), 'acc_n', 'acc_u' (2 each: the vehicles), 'speed' (1),
+    'rest' (18: e itself), 'chain' (5)."""
+    Az, _ = _augmented(loop, u)
+    zeta = np.zeros((1, 23))
+    zeta[0, :18] = loop.zeta_grad
+    acc_n, acc_u = np.zeros((2, 23)), np.zeros((2, 23))
+    for i, V in enumerate((slice(3, 6), slice(9, 12))):
+        acc_n[i] = n @ Az[V]
+        acc_u[i] = u @ Az[V]
+    speed = np.zeros((1, 23))
+    speed[0, 19] = 1.0
+    rest = np.zeros((18, 23))  # [ρ; σ; δ_1; ε_1; δ_2; ε_2], the t_m criterion's x and z, in e and ṡ
+    wts = loop.weights
+    for j, s in enumerate((0, 6, 12)):
+        rest[0:3, s:s + 3] = -wts[j] * np.eye(3)  # ρ = r_r - r = -Σ w_j e_rj
+        rest[3:6, s + 3:s + 6] = -wts[j] * np.eye(3)  # σ = v_r - ṙ
+    rest[3:6, 19] += u
+    for i, s in enumerate((0, 6)):
+        rest[6 + 6 * i:9 + 6 * i, s:s + 3] = -np.eye(3)  # δ_i = r_r + d̄_i - r_i = -e_ri
+        rest[9 + 6 * i:12 + 6 * i, s + 3:s + 6] = -np.eye(3)  # ε_i = v_r - v_i
+        rest[9 + 6 * i:12 + 6 * i, 19] += u
+    chain = np.zeros((5, 23))
+    chain[:, 18:] = np.eye(5)
+    return {"zeta": zeta, "acc_n": acc_n, "acc_u": acc_u, "speed": speed, "rest": rest, "chain": chain}
+
+
+def _discrete(Az: np.ndarray, bz: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Φ = e^{A dt}, Γ = ∫_0^dt e^{A τ} dτ b (zero-order hold), one matrix exponential."""
+    from scipy.linalg import expm
+
+    n = Az.shape[0]
+    Mx = np.zeros((n + 1, n + 1))
+    Mx[:n, :n], Mx[:n, n] = Az * dt, bz * dt
+    E = expm(Mx)
+    return E[:n, :n], E[:n, n]
+
+
+def response(loop: LinearLoop, u, n, crackles, dt: float, tail: int = 0) -> np.ndarray:
+    """z_k, k = 0..len(crackles) + tail, of (CL1) driven by the piecewise-constant crackle (w = 0
+    after the plan), shape (K + 1, 23): the linear prediction of the flight at the grid points."""
+    Az, bz = _augmented(loop, np.asarray(u, float))
+    Phi, Gam = _discrete(Az, bz, dt)
+    w = np.concatenate([np.asarray(crackles, float), np.zeros(tail)])
+    z = np.zeros((w.size + 1, 23))
+    for k in range(w.size):
+        z[k + 1] = Phi @ z[k] + Gam * w[k]
+    return z
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The bounds of one segment's LP (module docstring)."""
+
+    zeta: float  # [rad] on the linear swing
+    acc_n: float  # [m/s^2] vehicles' acceleration across the plane
+    acc_u: float  # [m/s^2] along the segment
+    speed: float  # [m/s] the reference's speed
+    rest: float  # [mixed m, m/s] the predicted |[x; z]| from T on (as bounds on its active components)
+
+
+_BSPLINE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # 4th derivative of the unit quartic B-spline on its 5 intervals
+
+
+def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail: int, smooth: bool):
+    """Crackles [m/s^5] (n_grid,) of a feasible plan of duration T, or None (module docstring).
+
+    Decision variables: the reference's speed ṡ = Σ_j c_j B_j(t), B_j the uniform quartic
+    B-spline on the grid starting at step j (j = 0..N - 5, support 5 steps, ∫ B_j = dt). This is
+    the same set of functions as a piecewise-constant crackle with s, ..., s⁗ zero at 0 and at
+    T (B_j's 4th derivative is (1, -4, 6, -4, 1)/dt^4 on its 5 steps), with one equality left,
+    Σ c_j dt = D; but c_j [m/s] are of the order of the speed, where the crackles themselves
+    would span 10^11 from the first step to the last (the LP's conditioning).
+    """
+    from scipy.optimize import linprog
+
+    N, K = n_grid, n_grid + tail
+    nb = N - 4
+    dt = T / N
+    Az, bz = _augmented(loop, u)
+    Phi, Gam = _discrete(Az, bz, dt)
+    C = _outputs(loop, u, n)
+    rows = np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"]])
+    # Markov parameters H_q = rows Φ^{q-1} Γ (response at step q to a unit crackle on step 0), then
+    # the response to B_0: HB_q = Σ_i p_i H_{q-i} / dt^4
+    H = np.zeros((K + 1, rows.shape[0]))
+    g = Gam.copy()
+    for q in range(1, K + 1):
+        H[q] = rows @ g
+        g = Phi @ g
+    HB = np.zeros_like(H)
+    for i, p in enumerate(_BSPLINE):
+        HB[i:] += p * H[:K + 1 - i]
+    HB /= dt**4
+    # Y[k, o, j]: output o at step k per c_j; Toeplitz in k - j
+    kk = np.arange(K + 1)[:, None] - np.arange(nb)[None, :]
+    Y = np.where((kk >= 1)[:, :, None], HB[np.clip(kk, 0, K)], 0.0)  # (K+1, nb, n_out)
+    Y = np.transpose(Y, (0, 2, 1))
+    blocks, rhs = [], []
+
+    def bound(sel, k_rows, limit):
+        M = Y[k_rows][:, sel, :].reshape(-1, nb) / limit
+        blocks.extend([M, -M])
+        rhs.extend([np.ones(M.shape[0])] * 2)
+
+    all_k = np.arange(K + 1)
+    bound([0], all_k, b.zeta)
+    bound([1, 2], all_k, b.acc_n)
+    bound([3, 4], all_k, b.acc_u)
+    bound([5], np.arange(N + 1), b.speed)
+    # |[x; z]| ≤ rest through |each component| ≤ rest/sqrt(n_a), n_a the components the move reaches
+    mag = np.max(np.abs(Y[N:K + 1][:, 6:24, :]), axis=(0, 2))
+    active = [6 + i for i in np.flatnonzero(mag > 1e-9 * max(float(np.max(mag)), 1e-300))]
+    bound(active, np.arange(N, K + 1), b.rest / math.sqrt(max(len(active), 1)))
+    A_ub = np.vstack(blocks)
+    b_ub = np.concatenate(rhs)
+    A_eq = np.full((1, nb), dt / D)  # s(T) = Σ c_j dt = D
+    b_eq = np.array([1.0])
+    if smooth:  # ±(peak-scaled crackle of step i) - m ≤ 0, minimise m
+        W = np.zeros((N, nb))
+        for i, p in enumerate(_BSPLINE):
+            W[np.arange(nb) + i, np.arange(nb)] = p
+        W *= T / D  # crackle · T^... : the crackle in units of D/(T dt^4), of order 1
+        A_ub = np.vstack([np.hstack([A_ub, np.zeros((A_ub.shape[0], 1))]),
+                          np.hstack([W, -np.ones((N, 1))]), np.hstack([-W, -np.ones((N, 1))])])
+        b_ub = np.concatenate([b_ub, np.zeros(2 * N)])
+        A_eq = np.hstack([A_eq, np.zeros((1, 1))])
+    cost = np.zeros(nb + (1 if smooth else 0))
+    if smooth:
+        cost[-1] = 1.0
+    bnds = [(None, None)] * nb + ([(0.0, None)] if smooth else [])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bnds, method="highs-ipm",
+                  options={"time_limit": 30.0})
+    if res.status != 0:
+        return None
+    c = np.asarray(res.x[:nb], dtype=float)
+    return np.convolve(c, _BSPLINE) / dt**4  # the crackle on each of the N steps [m/s^5]
+
+
+_CACHE: dict = {}  # the plans computed in this process, by their inputs
+
+
+def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
+                        lead_acc_max: float, g: float = G0, n_grid: int = CL_GRID, tail: int = CL_TAIL):
+    """The closed-loop-optimal plan of one rest-to-rest segment, a :class:`shaping.SegmentPlan`
+    with no lead (its r is the reference point: p0 + u s(t))."""
+    key = (loop.key, tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)),
+           float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(g), int(n_grid), int(tail))
+    if key not in _CACHE:
+        _CACHE[key] = _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, g, n_grid, tail)
+    return _CACHE[key]
+
+
+def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, g, n_grid, tail):
+    from slungload.control.reference import px4_segment_limits
+    from slungload.control.shaping import _MIN_ACROSS, OPT_REL_TOL, SegmentPlan, _segment_frame
+
+    p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
+    v_max, a_px4, _ = px4_segment_limits(p0, p1, px4)
+    zeta_b = zeta_max_deg - zeta_margin_deg
+    if not zeta_b > 0:
+        raise ScenarioError("reference.zeta_margin_deg", zeta_margin_deg,
+                            f"leaves no swing to plan with below reference.zeta_max_deg = {zeta_max_deg:g}")
+    if length == 0.0:
+        return SegmentPlan(p0, p1, u, n, 0.0, 0.0, math.nan, math.nan, v_max, 0.0, None, 0.0,
+                           np.zeros(1), np.zeros(0))
+    acc_u = lead_acc_max / across if across > _MIN_ACROSS else a_px4
+    from slungload.metrics.indicators import MANEUVER_THRESHOLD
+
+    b = Bounds(zeta=math.radians(zeta_b), acc_n=float(lead_acc_max), acc_u=float(acc_u), speed=float(v_max),
+               rest=CL_REST_SHARE * MANEUVER_THRESHOLD)
+    lp = lambda T, smooth=False: _lp(loop, u, n, length, T, b, n_grid, tail, smooth)  # noqa: E731
+    a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
+    a_lo = min(a_load, acc_u)
+    t_lo = 2.0 * math.sqrt(length / a_lo) if length * a_lo <= v_max**2 else length / v_max + v_max / a_lo
+    t_hi = 1.5 * t_lo + 2.0
+    while lp(t_hi) is None:
+        t_lo, t_hi = t_hi, 2.0 * t_hi
+        if t_hi > 1e4:
+            raise ScenarioError("reference.zeta_max_deg", zeta_max_deg, "no closed-loop-optimal plan within 10^4 s")
+    while lp(t_lo) is not None and t_lo > 1e-3:  # the bound is the pendulum's: not a proof for the loop
+        t_hi, t_lo = t_lo, 0.5 * t_lo
+    while t_hi - t_lo > OPT_REL_TOL * t_hi:
+        mid = 0.5 * (t_lo + t_hi)
+        if lp(mid) is None:
+            t_lo = mid
+        else:
+            t_hi = mid
+    crackles = lp(t_hi, smooth=True)
+    if crackles is None:  # pragma: no cover - feasible without the objective, so with it
+        raise RuntimeError("closed_loop_segment: the smoothing LP failed at a feasible duration")
+    return SegmentPlan(p0, p1, u, n, 0.0, b.acc_u, math.nan, math.nan, v_max, 0.0, None, float(t_hi),
+                       np.linspace(0.0, t_hi, n_grid + 1), crackles)

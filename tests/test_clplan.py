@@ -35,23 +35,47 @@ def test_the_plan_meets_every_bound_on_the_linear_model(tc1):
     dt = plan.duration / GRID
     z = clplan.response(sh.loop, plan.u, plan.n, plan.crackles, dt, tail=TAIL)
     C = clplan._outputs(sh.loop, plan.u, plan.n)
+    ne = sh.loop.n_e
     rtol = 1e-6  # the interior-point solver's feasibility tolerance, relative to each bound
     zeta = z @ C["zeta"][0]
     assert np.max(np.abs(zeta)) <= math.radians(1.95) * (1 + rtol)
     assert np.max(np.abs(zeta)) >= math.radians(1.95) * (1 - 1e-3)  # time-optimal: the bound is reached
     assert np.max(np.abs(z @ C["acc_n"].T)) <= sh.lead_acc_max * (1 + rtol)
     assert np.max(np.abs(z @ C["acc_u"].T)) <= sh.lead_acc_max * (1 + rtol)
-    assert np.max(np.abs(z[:, 19])) <= sc.px4.MPC_XY_CRUISE * (1 + rtol)
+    assert np.max(np.abs(z[:, ne + 1])) <= sc.px4.MPC_XY_CRUISE * (1 + rtol)
     # the reference at rest on the target at T, the predicted |[x; z]| within its share from T on
-    assert z[GRID, 18] == pytest.approx(15.0, rel=1e-6)
-    assert np.max(np.abs(z[GRID, 19:23] * (plan.duration ** np.arange(1, 5)) / 15.0)) < 1e-6
+    assert z[GRID, ne] == pytest.approx(15.0, rel=1e-6)
+    assert np.max(np.abs(z[GRID, ne + 1:ne + 5] * (plan.duration ** np.arange(1, 5)) / 15.0)) < 1e-6
     rest = np.linalg.norm(z[GRID:] @ C["rest"].T, axis=1)
     assert np.max(rest) <= clplan.CL_REST_SHARE * MANEUVER_THRESHOLD * (1 + rtol)
     # the table the loops fly is the plan: r = p0 + u s, v = u ṡ at the grid points
     t = np.arange(GRID + 1) * dt
     r, v, _ = plan.reference(t)
-    assert np.allclose(r[:, 0], z[:GRID + 1, 18], atol=1e-9 * 15.0)
-    assert np.allclose(v[:, 0], z[:GRID + 1, 19], atol=1e-9 * 15.0)
+    assert np.allclose(r[:, 0], z[:GRID + 1, ne], atol=1e-9 * 15.0)
+    assert np.allclose(v[:, 0], z[:GRID + 1, ne + 1], atol=1e-9 * 15.0)
+    assert np.max(np.abs(z[:GRID + 1, ne + 2])) <= sh.lead_acc_max * (1 + rtol)  # the reference's own acceleration
+
+
+def test_the_lagged_loop_tends_to_the_ctcs_as_the_lag_vanishes(tc1, monkeypatch):
+    """'ctc-lag' (the flight stack's first-order lag between the CTC's command and the vehicles'
+    acceleration, built from the plant alone and the law's share) is the CTC's loop at τ → 0: the
+    two predict the same flight of one plan to O(τ)."""
+    import slungload.analysis.linear as lin
+
+    sc, sh = tc1
+    plan = _plan(sh, 2.0)
+    dt = plan.duration / GRID
+    swing = {}
+    for tau in (1e-3, 1e-4):
+        monkeypatch.setattr(lin, "default_actuator_lag", lambda _sc, tau=tau: tau)
+        lag = clplan.linear_loop(sc, "ctc-lag")
+        z = clplan.response(lag, plan.u, plan.n, plan.crackles, dt, tail=TAIL)
+        swing[tau] = z @ clplan._outputs(lag, plan.u, plan.n)["zeta"][0]
+    z0 = clplan.response(sh.loop, plan.u, plan.n, plan.crackles, dt, tail=TAIL)
+    ref = z0 @ clplan._outputs(sh.loop, plan.u, plan.n)["zeta"][0]
+    err = [np.max(np.abs(swing[tau] - ref)) for tau in (1e-3, 1e-4)]
+    assert err[1] < 0.2 * err[0]  # first order in τ
+    assert err[1] < 1e-3 * np.max(np.abs(ref))
 
 
 def test_the_duration_falls_as_the_bound_grows(tc1):
@@ -70,13 +94,20 @@ def test_the_linear_prediction_carries_to_the_point_mass_flight(monkeypatch):
     monkeypatch.setattr(clplan, "CL_TAIL", TAIL)
     sc = load_scenario("tc1", **OVER, **{"model": "pointmass", "drag": False, "reference.zeta_max_deg": 2.0,
                                          "sim.t_final": 24.0})
-    plan = Shaper.for_scenario(sc).plan(np.zeros(3), np.array([15.0, 0.0, 0.0]))
+    sh = Shaper.for_scenario(sc)
+    plan = sh.plan(np.zeros(3), np.array([15.0, 0.0, 0.0]))
+    sub = 10  # the linear prediction between the grid points too
+    z = clplan.response(sh.loop, plan.u, plan.n, np.repeat(plan.crackles, sub), plan.duration / GRID / sub,
+                        tail=10 * sub * TAIL)
+    predicted = math.degrees(np.max(np.abs(z @ clplan._outputs(sh.loop, plan.u, plan.n)["zeta"][0])))
     ind = compute_indicators(run(sc))
-    assert ind["zeta_max"] == pytest.approx(2.0, abs=0.02)  # 1 %: the swing-optimal plan's overshoot is 5.8 %
+    # 1 % (the sampled law, the peers' link delay, the nonlinear pendulum), where the swing-optimal
+    # plan's overshoot of its pendulum plan is 5.8 %
+    assert ind["zeta_max"] == pytest.approx(predicted, rel=0.01)
     assert ind["t_m"] <= sc.reference.t_start + plan.duration + 2 * sc.sim.controller_dt
 
 
-@pytest.mark.parametrize("key, value", [("reference.closed_loop", "sdc"), ("reference.zeta_margin_deg", -0.1),
+@pytest.mark.parametrize("key, value", [("reference.closed_loop", "sdc"), ("reference.closed_loop", 3), ("reference.zeta_margin_deg", -0.1),
                                         ("reference.zeta_margin_deg", 2.0)])
 def test_bad_keys_are_refused_by_name(key, value):
     with pytest.raises(ScenarioError, match=key.split(".")[1]):

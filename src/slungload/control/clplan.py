@@ -40,7 +40,12 @@ plan, w = 0 there):
   |n·v̇_i| ≤ P_max (``reference.lead_acc_max`` resolved, :func:`shaping.lead_acc_bound`), along
   the segment |u·v̇_i| ≤ P_max/|n·u| (the swing-optimal plan's bound on the suspension points;
   MPC_ACC_HOR's segment limit for a move in the plane);
-- the reference's speed |ṡ_k| ≤ the segment's MPC_XY_CRUISE / vertical limit;
+- when ``reference.jerk_max`` = J > 0, every vehicle's jerk (the rows above times A_z: the rate
+  its tilt must follow) |n·v⃛_i|, |u·v⃛_i| ≤ J;
+- the reference's speed |ṡ_k| ≤ the segment's MPC_XY_CRUISE / vertical limit, and its
+  acceleration |s̈_k| ≤ the vehicles' bound along the segment (without it the LP meets the
+  bounds at the grid points with a reference that kicks between them: TC1 at 2°, a grid of 60,
+  gave a linear swing of 2.72° between the grid points);
 - terminal: the reference at rest on the target at T (s_N = D, ṡ_N..s⁗_N = 0), and the
   predicted closed-loop state at rest from T on: |e_k,i| ≤ ``CL_REST`` [m, m/s] for every
   component, k = N..N + M. The t_m criterion |[x; z]| (ρ, σ, δ_i, ε_i) is linear in e and ṡ,
@@ -74,26 +79,31 @@ CL_REST_SHARE = 0.8  # share of the t_m threshold (MANEUVER_THRESHOLD) the predi
 
 @dataclass(frozen=True)
 class LinearLoop:
-    """A controller's closed loop linearised about the trim, as the planner needs it.
+    """A controller's closed loop linearised about the trim, as the planner needs it, in the error
+    coordinates e (n_e: the 18 of (CL1), then any states the loop adds):
 
-    A : (18, 18)  ∂Ẋ/∂X (closed_loop_jacobian)
-    B_v : (18, 3)  the reference velocity's input matrix (B_v above)
-    S_p : (18, 3)  one vector placed in every position block
+        ė = A e + B_ref v_r,   the vehicles' accelerations [v̇_1; v̇_2] = acc_e e + acc_v v_r.
+
     zeta_grad : (18,)  ∂ζ/∂X of the swing angle at the trim [rad per m] (velocity entries 0)
     weights : (3,)  the CoG's weights m/M, m/M, m_l/M
     name : str  reference.closed_loop
     """
 
-    A: np.ndarray
-    B_v: np.ndarray
-    S_p: np.ndarray
+    A: np.ndarray  # (n_e, n_e)
+    B_ref: np.ndarray  # (n_e, 3)
+    acc_e: np.ndarray  # (6, n_e)
+    acc_v: np.ndarray  # (6, 3)
     zeta_grad: np.ndarray
-    weights: tuple  # (m_1, m_2, m_l)/M: the CoG's weights
+    weights: tuple
     name: str
 
     @property
+    def n_e(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
     def key(self) -> tuple:
-        return (self.name, self.A.tobytes(), self.zeta_grad.tobytes())
+        return (self.name, self.A.tobytes(), self.B_ref.tobytes(), self.zeta_grad.tobytes())
 
 
 def linear_loop(sc: Scenario, name: str = "ctc") -> LinearLoop:
@@ -125,46 +135,72 @@ def linear_loop(sc: Scenario, name: str = "ctc") -> LinearLoop:
         zl = swing_angle(*(lambda q: (q[0], q[2]))(pm.unpack_state(lo)))
         grad[i] = (float(zh) - float(zl)) / (2.0 * step)
     d = cl.design
-    return LinearLoop(A, B_v, S_p, grad, (d.m / d.M, d.m / d.M, d.ml / d.M), name)
+    wts = (d.m / d.M, d.m / d.M, d.ml / d.M)
+    V = np.r_[3:6, 9:12]
+    if name == "ctc":
+        return LinearLoop(A, B_v - S_p, A[V], B_v[V], grad, wts, name)
+    # "ctc-lag": the vehicles' acceleration a_f follows the CTC's command through the flight
+    # stack's first-order lag τ (analysis.linear.default_actuator_lag): with A_p the plant alone
+    # and K_c = (A - A_p)[v̇ rows] the law's share,
+    #   ė = A_p e + P a_f - S_p v_r,   τ ȧ_f = K_c (e - S_v v_r) - a_f   (P: a_f into the v̇ rows)
+    from slungload.analysis.linear import default_actuator_lag, plant_linearisation
+
+    tau = default_actuator_lag(sc)
+    A_p = plant_linearisation(sc).A
+    K_c = A[V] - A_p[V]
+    P = np.zeros((18, 6))
+    P[V, np.arange(6)] = 1.0
+    A_l = np.block([[A_p, P], [K_c / tau, -np.eye(6) / tau]])
+    B_l = np.vstack([-S_p, -(K_c @ S_v) / tau])
+    acc_e = np.hstack([A_p[V], np.eye(6)])
+    return LinearLoop(A_l, B_l, acc_e, np.zeros((6, 3)), grad, wts, name)
 
 
 def _augmented(loop: LinearLoop, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous (A_z, b_z) of z = [e (18); s, ṡ, s̈, s⃛, s⁗] under the crackle w, (CL1)."""
-    Az = np.zeros((23, 23))
-    Az[:18, :18] = loop.A
-    Az[:18, 19] = (loop.B_v - loop.S_p) @ u
+    """Continuous (A_z, b_z) of z = [e (n_e); s, ṡ, s̈, s⃛, s⁗] under the crackle w, (CL1)."""
+    ne = loop.n_e
+    Az = np.zeros((ne + 5, ne + 5))
+    Az[:ne, :ne] = loop.A
+    Az[:ne, ne + 1] = loop.B_ref @ u
     for i in range(4):
-        Az[18 + i, 19 + i] = 1.0
-    bz = np.zeros(23)
-    bz[22] = 1.0
+        Az[ne + i, ne + 1 + i] = 1.0
+    bz = np.zeros(ne + 5)
+    bz[ne + 4] = 1.0
     return Az, bz
 
 
 def _outputs(loop: LinearLoop, u: np.ndarray, n: np.ndarray) -> dict:
     """Output rows C on z: 'zeta' (1), 'acc_n', 'acc_u' (2 each: the vehicles), 'speed' (1),
-    'rest' (18: e itself), 'chain' (5)."""
+    'rest' (18: [x; z]), 'chain' (5), 'ref_acc' (1), 'jerk' (4: the acc rows' rates)."""
+    ne = loop.n_e
+    nz = ne + 5
     Az, _ = _augmented(loop, u)
-    zeta = np.zeros((1, 23))
+    zeta = np.zeros((1, nz))
     zeta[0, :18] = loop.zeta_grad
-    acc_n, acc_u = np.zeros((2, 23)), np.zeros((2, 23))
-    for i, V in enumerate((slice(3, 6), slice(9, 12))):
-        acc_n[i] = n @ Az[V]
-        acc_u[i] = u @ Az[V]
-    speed = np.zeros((1, 23))
-    speed[0, 19] = 1.0
-    rest = np.zeros((18, 23))  # [ρ; σ; δ_1; ε_1; δ_2; ε_2], the t_m criterion's x and z, in e and ṡ
+    acc = np.zeros((6, nz))
+    acc[:, :ne] = loop.acc_e
+    acc[:, ne + 1] = loop.acc_v @ u
+    acc_n = np.vstack([n @ acc[0:3], n @ acc[3:6]])
+    acc_u = np.vstack([u @ acc[0:3], u @ acc[3:6]])
+    speed = np.zeros((1, nz))
+    speed[0, ne + 1] = 1.0
+    ref_acc = np.zeros((1, nz))
+    ref_acc[0, ne + 2] = 1.0
+    rest = np.zeros((18, nz))  # [ρ; σ; δ_1; ε_1; δ_2; ε_2], the t_m criterion's x and z, in e and ṡ
     wts = loop.weights
     for j, s in enumerate((0, 6, 12)):
         rest[0:3, s:s + 3] = -wts[j] * np.eye(3)  # ρ = r_r - r = -Σ w_j e_rj
         rest[3:6, s + 3:s + 6] = -wts[j] * np.eye(3)  # σ = v_r - ṙ
-    rest[3:6, 19] += u
+    rest[3:6, ne + 1] += u
     for i, s in enumerate((0, 6)):
         rest[6 + 6 * i:9 + 6 * i, s:s + 3] = -np.eye(3)  # δ_i = r_r + d̄_i - r_i = -e_ri
         rest[9 + 6 * i:12 + 6 * i, s + 3:s + 6] = -np.eye(3)  # ε_i = v_r - v_i
-        rest[9 + 6 * i:12 + 6 * i, 19] += u
-    chain = np.zeros((5, 23))
-    chain[:, 18:] = np.eye(5)
-    return {"zeta": zeta, "acc_n": acc_n, "acc_u": acc_u, "speed": speed, "rest": rest, "chain": chain}
+        rest[9 + 6 * i:12 + 6 * i, ne + 1] += u
+    chain = np.zeros((5, nz))
+    chain[:, ne:] = np.eye(5)
+    jerk = np.vstack([acc_n, acc_u]) @ Az  # d/dt of the accelerations (no direct crackle term)
+    return {"zeta": zeta, "acc_n": acc_n, "acc_u": acc_u, "speed": speed, "rest": rest, "chain": chain,
+            "ref_acc": ref_acc, "jerk": jerk}
 
 
 def _discrete(Az: np.ndarray, bz: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -180,11 +216,11 @@ def _discrete(Az: np.ndarray, bz: np.ndarray, dt: float) -> tuple[np.ndarray, np
 
 def response(loop: LinearLoop, u, n, crackles, dt: float, tail: int = 0) -> np.ndarray:
     """z_k, k = 0..len(crackles) + tail, of (CL1) driven by the piecewise-constant crackle (w = 0
-    after the plan), shape (K + 1, 23): the linear prediction of the flight at the grid points."""
+    after the plan), shape (K + 1, n_e + 5): the linear prediction of the flight at the grid points."""
     Az, bz = _augmented(loop, np.asarray(u, float))
     Phi, Gam = _discrete(Az, bz, dt)
     w = np.concatenate([np.asarray(crackles, float), np.zeros(tail)])
-    z = np.zeros((w.size + 1, 23))
+    z = np.zeros((w.size + 1, Phi.shape[0]))
     for k in range(w.size):
         z[k + 1] = Phi @ z[k] + Gam * w[k]
     return z
@@ -199,6 +235,7 @@ class Bounds:
     acc_u: float  # [m/s^2] along the segment
     speed: float  # [m/s] the reference's speed
     rest: float  # [mixed m, m/s] the predicted |[x; z]| from T on (as bounds on its active components)
+    jerk: float = 0.0  # [m/s^3] the vehicles' jerk, across the plane and along the segment (0: none)
 
 
 _BSPLINE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # 4th derivative of the unit quartic B-spline on its 5 intervals
@@ -222,7 +259,7 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     Az, bz = _augmented(loop, u)
     Phi, Gam = _discrete(Az, bz, dt)
     C = _outputs(loop, u, n)
-    rows = np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"]])
+    rows = np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"], C["ref_acc"], C["jerk"]])
     # Markov parameters H_q = rows Φ^{q-1} Γ (response at step q to a unit crackle on step 0), then
     # the response to B_0: HB_q = Σ_i p_i H_{q-i} / dt^4
     H = np.zeros((K + 1, rows.shape[0]))
@@ -250,6 +287,9 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     bound([1, 2], all_k, b.acc_n)
     bound([3, 4], all_k, b.acc_u)
     bound([5], np.arange(N + 1), b.speed)
+    bound([24], np.arange(N + 1), b.acc_u)  # the reference point's own acceleration
+    if b.jerk > 0:
+        bound([25, 26, 27, 28], all_k, b.jerk)
     # |[x; z]| ≤ rest through |each component| ≤ rest/sqrt(n_a), n_a the components the move reaches
     mag = np.max(np.abs(Y[N:K + 1][:, 6:24, :]), axis=(0, 2))
     active = [6 + i for i in np.flatnonzero(mag > 1e-9 * max(float(np.max(mag)), 1e-300))]
@@ -283,17 +323,20 @@ _CACHE: dict = {}  # the plans computed in this process, by their inputs
 
 
 def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
-                        lead_acc_max: float, g: float = G0, n_grid: int = CL_GRID, tail: int = CL_TAIL):
+                        lead_acc_max: float, jerk_max: float = 0.0, g: float = G0, n_grid: int = CL_GRID,
+                        tail: int = CL_TAIL):
     """The closed-loop-optimal plan of one rest-to-rest segment, a :class:`shaping.SegmentPlan`
     with no lead (its r is the reference point: p0 + u s(t))."""
     key = (loop.key, tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)),
-           float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(g), int(n_grid), int(tail))
+           float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(jerk_max), float(g), int(n_grid),
+           int(tail))
     if key not in _CACHE:
-        _CACHE[key] = _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, g, n_grid, tail)
+        _CACHE[key] = _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid,
+                               tail)
     return _CACHE[key]
 
 
-def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, g, n_grid, tail):
+def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail):
     from slungload.control.reference import px4_segment_limits
     from slungload.control.shaping import _MIN_ACROSS, OPT_REL_TOL, SegmentPlan, _segment_frame
 
@@ -310,7 +353,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
     from slungload.metrics.indicators import MANEUVER_THRESHOLD
 
     b = Bounds(zeta=math.radians(zeta_b), acc_n=float(lead_acc_max), acc_u=float(acc_u), speed=float(v_max),
-               rest=CL_REST_SHARE * MANEUVER_THRESHOLD)
+               rest=CL_REST_SHARE * MANEUVER_THRESHOLD, jerk=float(jerk_max))
     lp = lambda T, smooth=False: _lp(loop, u, n, length, T, b, n_grid, tail, smooth)  # noqa: E731
     a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
     a_lo = min(a_load, acc_u)
@@ -329,7 +372,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
         else:
             t_hi = mid
     crackles = lp(t_hi, smooth=True)
-    if crackles is None:  # pragma: no cover - feasible without the objective, so with it
-        raise RuntimeError("closed_loop_segment: the smoothing LP failed at a feasible duration")
+    if crackles is None:  # the interior point may stall on the objective this close to the boundary
+        crackles = lp(t_hi)
     return SegmentPlan(p0, p1, u, n, 0.0, b.acc_u, math.nan, math.nan, v_max, 0.0, None, float(t_hi),
                        np.linspace(0.0, t_hi, n_grid + 1), crackles)

@@ -647,7 +647,8 @@ class Shaper:
 
             p_max = self.px4.MPC_ACC_HOR if self.lead_acc_max is None else self.lead_acc_max
             return clplan.closed_loop_segment(self.loop, p0, p1, self.frame[:, 0], self.spec.zeta_max_deg,
-                                              self.spec.zeta_margin_deg, self.px4, p_max, n_grid=clplan.CL_GRID,
+                                              self.spec.zeta_margin_deg, self.px4, p_max, self.spec.jerk_max,
+                                              n_grid=clplan.CL_GRID,
                                               tail=clplan.CL_TAIL)
         if self.spec.kind == "swing-optimal":
             return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,

@@ -530,7 +530,7 @@ class LinkParams:
 # --------------------------------------------------------------------------- mission
 # reference.kind and reference.base (the one list: the CLI's --reference choices are these)
 REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal", "closed-loop-optimal")
-CLOSED_LOOPS = ("ctc",)  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
+CLOSED_LOOPS = ("ctc", "ctc-lag")  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
 REFERENCE_BASES = ("step", "quintic", "px4")
 LEAD_ACC_MAX_WORDS = ("MPC_ACC_HOR", "authority")  # reference.lead_acc_max's named bounds
 
@@ -565,7 +565,7 @@ class ReferenceSpec:
     zeta_max_deg: float = 2.0  # 'swing-limited': bound on the load's swing across the cable plane [deg]
     pendulum_lead: bool = True  # 'swing-limited': the reference point leads the load by (h/g) a (False: the load's path)
     lead_acc_ratio: float = 1.0  # 'swing-limited': q, the lead may add q g tan(zeta_max) to the suspension points' acceleration [-]
-    jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane [m/s^3] (0: none)
+    jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane; 'closed-loop-optimal': on the vehicles' predicted jerk [m/s^3] (0: none)
     preview: float = 0.0  # swing planners: the feed-forward a read this far ahead of r, v [s] (0: none)
     # swing planners: bound on the suspension points' acceleration across the cable plane: a number
     # [m/s^2], "MPC_ACC_HOR" (PX4's trajectory-generator limit, the default) or "authority" (the

@@ -112,3 +112,14 @@ def test_the_linear_prediction_carries_to_the_point_mass_flight(monkeypatch):
 def test_bad_keys_are_refused_by_name(key, value):
     with pytest.raises(ScenarioError, match=key.split(".")[1]):
         load_scenario("tc1", **OVER, **{key: value})
+
+
+def test_frontier_points_are_valid_scenarios_and_the_sdc_leads_once():
+    from slungload.report import frontier as FR
+
+    for value in FR.SWEEP["closed-loop-optimal"] + FR.REPRODUCE_SWEEP["closed-loop-optimal"]:
+        over = FR.overrides_for("closed-loop-optimal", value, "sdc")
+        assert over["sdc.lead"] == 0.0 and over["reference.kind"] == "closed-loop-optimal"
+        assert "sdc.lead" not in FR.overrides_for("closed-loop-optimal", value, "ctc")
+        assert f"{value[0]:g} deg" in FR.reference_label("closed-loop-optimal", value)
+        load_scenario("tc1", **over)

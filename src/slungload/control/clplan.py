@@ -358,9 +358,9 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
     a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
     a_lo = min(a_load, acc_u)
     t_lo = 2.0 * math.sqrt(length / a_lo) if length * a_lo <= v_max**2 else length / v_max + v_max / a_lo
-    t_hi = 1.5 * t_lo + 2.0
+    t_hi = 1.1 * t_lo  # the plans land within 10 % of the pendulum's bound (TC1 and TC2); widened if not
     while lp(t_hi) is None:
-        t_lo, t_hi = t_hi, 2.0 * t_hi
+        t_lo, t_hi = t_hi, t_hi + 2.0 * (t_hi - t_lo)
         if t_hi > 1e4:
             raise ScenarioError("reference.zeta_max_deg", zeta_max_deg, "no closed-loop-optimal plan within 10^4 s")
     while lp(t_lo) is not None and t_lo > 1e-3:  # the bound is the pendulum's: not a proof for the loop

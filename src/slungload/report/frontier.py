@@ -15,6 +15,10 @@ For each controller (VC, CTC, SDC) and each reference family
   same previewed reference, so it is the reference's merit, not a controller's), and three
   points with the suspension points held to the vehicles' authority instead of MPC_ACC_HOR
   (``reference.lead_acc_max = "authority"``, q 30);
+- ``closed-loop-optimal``: the time-optimal reference point for the CTC's linearised closed loop
+  (control/clplan.py; ``reference.closed_loop = "ctc-lag"``, the suspension points at the
+  vehicles' authority) over ζ_max; the SDC flies it with ``sdc.lead = 0`` (the reference is
+  the suspension points' path, already leading the load);
 - ``sdc-governor``: the SDC's own governed step (one point: the default budgets), the reference
   the old "SDC vs VC" headline gave the SDC alone,
 
@@ -53,7 +57,8 @@ from slungload.scenario.spec import G0
 CONTROLLERS = ("vc", "ctc", "sdc")
 LABELS = {"vc": "VC", "ctc": "CTC", "sdc": "SDC"}
 COLORS = {"vc": "tab:blue", "ctc": "tab:red", "sdc": "tab:green"}
-MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "swing-optimal": "v", "sdc-governor": "D"}
+MARKERS = {"quintic": "o", "px4": "s", "swing-limited": "^", "swing-optimal": "v", "sdc-governor": "D",
+           "closed-loop-optimal": "P"}
 
 # sweep values per family; single moves (TC1) and waypoint missions (per-segment values)
 SWEEP = {
@@ -69,9 +74,13 @@ SWEEP = {
     # runs) and the SDC's with its preview and J_p = 4 m/s^3 (here only q 8 with J_p 0)
     + ((1.8, 30.0, 0.0, "authority"), (1.85, 30.0, 0.0, "authority"), (1.9, 30.0, 0.0, "authority")),
     "sdc-governor": (0.0,),  # the default budgets (one point)
+    # (ζ_max [deg], reference.closed_loop): the time-optimal reference point for the CTC's
+    # linearised loop with the flight stack's lag (control/clplan.py), the suspension points at
+    # the vehicles' authority; every controller flies the same reference point
+    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.95, "ctc-lag"), (2.0, "ctc-lag")),
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
-               "sdc-governor": ()}
+               "sdc-governor": (), "closed-loop-optimal": ()}
 # `slungload reproduce`'s reduced grid (11 runs per controller and case instead of 46): points of
 # every family on the full sweep's fronts of TC1 and TC2, and each controller's best at 2° there
 # (VC 1.5° q 8, CTC 1.75° q 8, SDC 1.75° q 3); the full sweep stays `slungload frontier`'s
@@ -83,6 +92,7 @@ REPRODUCE_SWEEP = {
     # SDC 1.75° q 3 with its 0.15 s preview; the CTC's best at the vehicles' authority (1.85° q 30)
     "swing-optimal": ((1.85, 8.0, 0.0), (1.75, 3.0, 0.15), (1.85, 30.0, 0.0, "authority")),
     "sdc-governor": (),
+    "closed-loop-optimal": ((1.9, "ctc-lag"),),
 }
 REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
 # [s] reproduce's run lengths: past the slowest t_m of this grid on the full sweep (TC1 32.6 s,
@@ -119,6 +129,8 @@ def reference_label(family: str, value: float) -> str:
     if family == "swing-optimal":
         lead = f" lead_acc_max={value[3]}" if len(value) > 3 else ""
         return f"swing-optimal {value[0]:g} deg q={value[1]:g} preview={value[2]:g} s{lead}"
+    if family == "closed-loop-optimal":
+        return f"closed-loop-optimal {value[0]:g} deg loop={value[1]} lead_acc_max=authority"
     return "sdc-governor (step)"
 
 
@@ -144,6 +156,12 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
         return over
     if family == "sdc-governor":
         return {"reference.kind": "sdc-governor", "reference.base": "step"}
+    if family == "closed-loop-optimal":
+        over = {"reference.kind": "closed-loop-optimal", "reference.zeta_max_deg": float(value[0]),
+                "reference.closed_loop": value[1], "reference.lead_acc_max": "authority"}
+        if controller == "sdc":
+            over["sdc.lead"] = 0.0  # the reference is the suspension points' path already: no second lead
+        return over
     raise ValueError(f"family = {family!r}: expected one of {', '.join(SWEEP)}")
 
 
@@ -320,7 +338,7 @@ def plot_fronts(points: list[Point], geometry: Geometry, title: str, path: Path,
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")  # below the bound: no run can be there
-    names = {"o": "o", "s": "s", "^": "^", "v": "v", "D": "D"}
+    names = {"o": "o", "s": "s", "^": "^", "v": "v", "D": "D", "P": "P"}
     fams = [f"{names[mk]} {fam}" for fam, mk in MARKERS.items() if any(p.family == fam for p in points)]
     fig.suptitle(f"{title}  (markers: {', '.join(fams)})", fontsize=9)
     return save_png(fig, path)

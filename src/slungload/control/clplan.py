@@ -25,7 +25,16 @@ velocities absolute)
 
     ė = A e + (B_v - S_p) u ṡ                                                     (CL1)
 
-driven by the reference's speed alone. s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
+driven by the reference's speed alone. ``reference.closed_loop = "ctc-lag"`` adds the flight
+stack between the CTC's command and the vehicles' acceleration as a first-order lag τ
+(:func:`slungload.analysis.linear.default_actuator_lag`, 0.05 s on TC1): with A_p the plant
+alone (:func:`slungload.analysis.linear.plant_linearisation`) and K_c = (A - A_p)[v̇ rows] the
+law's share, e gains the six applied accelerations a_f,
+
+    ė = A_p e + P a_f - S_p u ṡ,   τ ȧ_f = K_c (e - S_v u ṡ) - a_f                (CL2)
+
+(P places a_f in the v̇ rows; τ → 0 gives (CL1), a test checks it). On TC1 it predicts most of
+what the hi-fi plant adds to the design model's swing on these plans (below). s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
 under a piecewise-constant crackle w = s⁽⁵⁾ on N = ``CL_GRID`` equal steps of T/N (the
 reference's acceleration is then continuous, as with the swing-optimal plan, and a controller
 that takes it as feed-forward sees no jump). z = [e; s, ..., s⁗] (23) is discretised exactly
@@ -47,18 +56,28 @@ plan, w = 0 there):
   bounds at the grid points with a reference that kicks between them: TC1 at 2°, a grid of 60,
   gave a linear swing of 2.72° between the grid points);
 - terminal: the reference at rest on the target at T (s_N = D, ṡ_N..s⁗_N = 0), and the
-  predicted closed-loop state at rest from T on: |e_k,i| ≤ ``CL_REST`` [m, m/s] for every
-  component, k = N..N + M. The t_m criterion |[x; z]| (ρ, σ, δ_i, ε_i) is linear in e and ṡ,
-  so it is at most sqrt(18)·(1 + m-weights)·CL_REST ≪ 0.25 there: t_m ≈ t_start + T.
+  predicted t_m criterion |[x; z]| (ρ, σ, δ_i, ε_i, linear in e and ṡ) at most
+  ``CL_REST_SHARE`` times its threshold 0.25 at k = N..N + M, as |each component| ≤ that over
+  sqrt(n_a), n_a the components the move reaches (6 for TC1: the x-components). Not full rest:
+  the CTC's slowest CoG mode (time constant 102 s on TC1) keeps ~0.06 m of ρ and δ_i after any
+  plan of reasonable length, well within the criterion; with the tail covering more than one
+  swing period the predicted |[x; z]| stays below the share afterwards (0.15 on TC1's 2° plan
+  over 60 s). So t_m ≈ t_start + T.
 
-For a given T this is an LP feasibility problem (HiGHS, interior point; rows scaled by their
+The decision variables are not the crackles (their effect on s spans 10^11 from the first step
+to the last, which the solver cannot resolve) but the coefficients of ṡ on the uniform quartic
+B-splines inside [0, T] (:func:`_lp`): the same functions, rest to rest by construction. For a
+given T this is an LP feasibility problem (HiGHS, interior point; rows scaled by their
 bounds); T is bisected to ``shaping.OPT_REL_TOL`` between the swing bound 2 sqrt(D/(g tan ζ_b))
 (across the plane) and a feasible duration, and at the shortest feasible T the plan with the
 least peak |w| is kept. The plan is exact for the linear model at the grid points; between them
 the bounds hold to the interpolation error (the tests check it on a fine grid). The swing
 bound is linear (the small-angle ζ), so a margin in degrees covers what the linear model leaves
-out (drag, the hi-fi vehicles' attitude and motor dynamics, the link delay, the sampled
-controller); docs/improved-controller.md gives the measured overshoot.
+out (drag, the hi-fi vehicles' attitude and motor dynamics beyond the lag, the link delay, the
+sampled controller). Measured on TC1 (15 m, ``lead_acc_max = "authority"``), the CTC's hi-fi
+peak swing on the plan made for "ctc" at 2°: 2.27° (the point mass 2.05° with drag, 2.011°
+without); for "ctc-lag" (predicted 2.004° in (CL2)): 2.097° at t_m 19.00 s, and at 1.9°
+1.998° at t_m 19.32 s (docs/improved-controller.md).
 
 A waypoint mission is planned per segment, from rest to rest (the closed loop is translation
 invariant, so one A serves every segment; the waypoint rule's hold lets it come to rest).

@@ -130,6 +130,15 @@ its reference.
     the grid's T/N. So even at the vehicles' authority a 2° plan flown with no overshoot ends at
     t_m ≈ 5 + 13.70 = 18.70 s.
 
+``reference.kind = "closed-loop-optimal"`` (``zeta_max_deg``, ``zeta_margin_deg``, ``closed_loop``,
+``lead_acc_max``, ``jerk_max``)
+    Not the pendulum's plan but the reference point's, made for the controller's linearised closed
+    loop (``"ctc"``: the design model with the CTC; ``"ctc-lag"``: with the flight stack's
+    first-order lag), an LP over a quartic B-spline speed profile with the predicted swing, the
+    vehicles' acceleration (and jerk), the speed and the predicted |[x; z]| after arrival bounded:
+    :mod:`slungload.control.clplan` derives it. Tabulated as the kinds above (no pendulum lead:
+    the plan's r is the reference point itself).
+
 ``reference.preview`` = τ (both swing planners)
     The tabulated acceleration, which every controller takes as its feed-forward, is the plan's
     a(t + τ) while r and v stay at t (a(t + τ) = 0 once the plan has ended). A flight stack that

@@ -93,6 +93,7 @@ from slungload.scenario.spec import CLOSED_LOOPS, G0, PX4Params, Scenario, Scena
 
 CL_GRID = 200  # grid steps of the closed-loop-optimal plan (its crackle is constant on each)
 CL_TAIL = 100  # grid steps after the plan's end on which the predicted flight must stay at rest (> 1 swing period)
+CL_TIME_LIMIT = 600.0  # [s] per LP (one takes 1-5 s on TC1); running out is an error, not infeasibility
 CL_REST_SHARE = 0.8  # share of the t_m threshold (MANEUVER_THRESHOLD) the predicted |[x; z]| may use from T on
 
 
@@ -331,8 +332,11 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
         cost[-1] = 1.0
     bnds = [(None, None)] * nb + ([(0.0, None)] if smooth else [])
     res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bnds, method="highs-ipm",
-                  options={"time_limit": 30.0})
-    if res.status != 0:
+                  options={"time_limit": CL_TIME_LIMIT})
+    if res.status == 1:  # a time limit taken as infeasibility would make the plan depend on the load
+        raise RuntimeError(f"closed-loop-optimal: an LP at T = {T:.4g} s ran out of its {CL_TIME_LIMIT:g} s "
+                           f"({res.message})")
+    if res.status != 0:  # infeasible (2), or numerical trouble at the boundary (4): taken as infeasible
         return None
     c = np.asarray(res.x[:nb], dtype=float)
     return np.convolve(c, _BSPLINE) / dt**4  # the crackle on each of the N steps [m/s^5]

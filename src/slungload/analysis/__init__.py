@@ -6,6 +6,7 @@ linear.py       plant and controller linearisations, continuous and sampled (del
 evaluation.py   one gain set on those loops: spectra and the tilt check
 placement.py    SDC gains by exact pole placement; PX4's equivalent slot gains
 tune.py         the optimiser (``slungload tune``); cli.py its command line
+reference_loop.py  the linearised loop the 'closed-loop-optimal' reference is planned for (control/clplan.py)
 
 It joins the plant (model/pointmass.py) and the controllers (control/), as sim/ does for flight.
 """

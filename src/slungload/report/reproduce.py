@@ -8,8 +8,9 @@ them), both test cases also fly the swing-damping cooperative controller (SDC), 
 figures and set against the VC in its own table, never in the paper's; and (hi-fi plant) the
 team scenarios, the SDC on its on-board load estimate, the TC1 and TC2 swing-time fronts of
 every controller on the same references (report/frontier.py on its reduced grid
-``REPRODUCE_SWEEP``, 66 runs; the full sweep is ``slungload frontier``) and the gust and
-turbulence table (report/disturbance.py, 12 runs).
+``REPRODUCE_SWEEP``, each of its points for every controller of ``frontier.CONTROLLERS`` on
+both cases; the full sweep is ``slungload frontier``) and the gust and turbulence table
+(report/disturbance.py: four cases for each of its ``CONTROLLERS``).
 
 Output folder::
 

@@ -331,8 +331,12 @@ def test_reproduce_frontier_runs_and_section_from_synthetic_records(tmp_path):
     from slungload.report import frontier as FR
 
     items = FR.reproduce_items(overrides=(("sim.seed", 3), ("reference.kind", "step")))
-    per = sum(len(v) for v in FR.REPRODUCE_SWEEP.values())
-    assert list(items) == ["tc1", "tc2"] and all(len(v) == per * len(FR.CONTROLLERS) for v in items.values())
+    def per(case):  # the sweep's points less the families reproduce leaves out of the case
+        return sum(len(v) for f, v in FR.REPRODUCE_SWEEP.items() if f not in FR.REPRODUCE_SKIP.get(case, ()))
+
+    assert list(items) == ["tc1", "tc2"] and all(len(v) == per(c) * len(FR.CONTROLLERS) for c, v in items.items())
+    assert not any(f == "closed-loop-optimal" for f, _v, _p in items["tc2"])
+    assert any(f == "closed-loop-optimal" for f, _v, _p in items["tc1"])
     names = [p.name for its in items.values() for _f, _v, p in its]
     assert len(set(names)) == len(names)
     for _f, _v, p in items["tc1"]:

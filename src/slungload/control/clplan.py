@@ -283,7 +283,7 @@ def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_m
 
 def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail):
     from slungload.control.reference import px4_segment_limits
-    from slungload.control.shaping import _MIN_ACROSS, OPT_REL_TOL, SegmentPlan, _segment_frame
+    from slungload.control.shaping import _MIN_ACROSS, SegmentPlan, _segment_frame, shortest_feasible
 
     p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     v_max, a_px4, _ = px4_segment_limits(p0, p1, px4)
@@ -308,12 +308,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
             raise ScenarioError("reference.zeta_max_deg", zeta_max_deg, "no closed-loop-optimal plan within 10^4 s")
     while lp(t_lo) is not None and t_lo > 1e-3:  # the bound is the pendulum's: not a proof for the loop
         t_hi, t_lo = t_lo, 0.5 * t_lo
-    while t_hi - t_lo > OPT_REL_TOL * t_hi:
-        mid = 0.5 * (t_lo + t_hi)
-        if lp(mid) is None:
-            t_lo = mid
-        else:
-            t_hi = mid
+    t_hi = shortest_feasible(lp, t_lo, t_hi)
     crackles = lp(t_hi, smooth=True)
     if crackles is None:  # the interior point may stall on the objective this close to the boundary
         crackles = lp(t_hi)

@@ -438,6 +438,19 @@ def _chain() -> tuple[np.ndarray, np.ndarray]:
     return phi, gamma
 
 
+def shortest_feasible(lp, t_lo: float, t_hi: float) -> float:
+    """The shortest duration T in (t_lo, t_hi] with ``lp(T)`` feasible (not None), bisected to
+    :data:`OPT_REL_TOL`: ``lp(t_hi)`` must be feasible and ``lp(t_lo)`` not (both planners'
+    searches, after each has bracketed the root its own way)."""
+    while t_hi - t_lo > OPT_REL_TOL * t_hi:
+        mid = 0.5 * (t_lo + t_hi)
+        if lp(mid) is None:
+            t_lo = mid
+        else:
+            t_hi = mid
+    return t_hi
+
+
 def _optimal_lp(T: float, D: float, accel: float, speed: float, lead_acc: float, lead_jerk: float,
                 c: float, n_grid: int, smooth: bool):
     """The LP of :func:`optimal_segment` at duration T: the crackles [m/s^5] (n_grid,), or None
@@ -560,12 +573,7 @@ def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_ac
         t_lo, t_hi = t_hi, 2.0 * t_hi
         if t_hi > 1e4:
             raise ScenarioError("reference.jerk_max", jerk_max, "no swing-optimal plan within 10^4 s")
-    while t_hi - t_lo > OPT_REL_TOL * t_hi:
-        mid = 0.5 * (t_lo + t_hi)
-        if lp(mid) is None:
-            t_lo = mid
-        else:
-            t_hi = mid
+    t_hi = shortest_feasible(lp, t_lo, t_hi)
     crackles = lp(t_hi, smooth=True)
     if crackles is None:  # pragma: no cover - feasible without the objective, so with it
         raise RuntimeError("optimal_segment: the smoothing LP failed at a feasible duration")

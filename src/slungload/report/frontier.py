@@ -384,6 +384,8 @@ def best_intro(zeta_max: float, sweep: dict) -> str:
             f"references: {n} per controller and case ({what}: "
             + "; ".join(f"{fam} {', '.join(reference_label(fam, v).split(' ', 1)[1] for v in vals)}"
                         for fam, vals in sweep.items() if vals)
+            + ("; " + "; ".join(c + " without " + ", ".join(fams) for c, fams in REPRODUCE_SKIP.items())
+               if sweep is REPRODUCE_SWEEP and REPRODUCE_SKIP else "")
             + f"). The full sweep ({sum(len(v) for v in SWEEP.values())} per controller): "
               "`slungload frontier CASE --zeta-max 2`. Bound: "
               "2·sqrt(D/(g·tan ζ_max)) per move across the cable plane; t_m floor: the bound plus the holds.")

@@ -399,3 +399,18 @@ def test_api_reference_builds_from_the_docstrings(tmp_path):
     pdoc.pdoc("slungload.report.animate", "slungload.report.runplots", output_directory=tmp_path)
     page = (tmp_path / "slungload" / "report" / "animate.html").read_text()
     assert "frame_geometry" in page and "write_video" in page
+
+
+@pytest.mark.parametrize("stem, want", [
+    ("tc1-hifi-ctc-cog-swing-optimal-seed3", ("tc1", "hifi", "ctc-cog", "swing-optimal", 3)),
+    ("tc2-pointmass-sdc-dob-closed-loop-optimal-seed1", ("tc2", "pointmass", "sdc-dob", "closed-loop-optimal", 1)),
+    ("tc1-hifi-ctc-quintic-seed2", ("tc1", "hifi", "ctc", "quintic", 2)),
+    ("tc1-ctc-0.8kz-quintic", ("tc1", None, "ctc", "quintic", None)),
+])
+def test_a_run_file_name_with_hyphenated_names_is_read_whole(stem, want):
+    # 'ctc-cog' once read as 'ctc', 'swing-optimal' as nothing (names were split at every hyphen)
+    m = RP._meta_from_name(stem)
+    got = (m.scenario, m.model, m.controller, m.reference, m.seed)
+    assert all(w is None or g == w for g, w in zip(got, want)), got
+    if stem.endswith("0.8kz-quintic"):
+        assert m.kz_scale == 0.8

@@ -56,8 +56,6 @@ FAILED_REASONS = frozenset({r.value for r in EndReason if r.failed} | {"error"})
 # Columns every run file must have (vehicle 1; more vehicles are found by number).
 _REQUIRED = ("r1_x", "r1_y", "r1_z", "v1_x", "v1_y", "v1_z", "r_load_x", "r_load_y", "r_load_z",
              "v_load_x", "v_load_y", "v_load_z", "r_ref_x", "r_ref_y", "r_ref_z", "tension_1")
-_CONTROLLERS = ("ctc", "vc", "sdc")
-_REFERENCES = ("step", "quintic", "px4")
 _MODELS = ("hifi", "pointmass")
 
 
@@ -307,21 +305,36 @@ def _meta_from_name(stem: str) -> RunMeta:
     (reproduce), ``...-seed3`` / ``...-s3``."""
     from slungload.scenario.loader import shipped_scenarios
 
+    from slungload.control import registry
+    from slungload.scenario.spec import REFERENCE_KINDS
+
     meta = RunMeta(name=stem)
     tokens = stem.split("-")
     if tokens and tokens[0] in shipped_scenarios():
         meta.scenario = tokens[0]
-    for k, tok in enumerate(tokens[1:], start=1):
-        if tok in _MODELS:
-            meta.model = tok
-        elif tok in _CONTROLLERS:
-            meta.controller = tok
-        elif tok in _REFERENCES:
-            meta.reference = tok
-        elif (m := re.fullmatch(r"(\d+(?:\.\d+)?)kz", tok)) and tokens[k - 1] == "ctc":
-            meta.kz_scale = float(m.group(1))
-        elif m := re.fullmatch(r"(?:seed|s)(\d+)", tok):
-            meta.seed = int(m.group(1))
+    controllers, references = set(registry.names()), set(REFERENCE_KINDS)
+    k = 1
+    while k < len(tokens):
+        # names with hyphens ('ctc-cog', 'swing-optimal', 'closed-loop-optimal'): the longest known
+        # name starting at this token wins, so 'ctc-cog' is not read as 'ctc'
+        for j in range(len(tokens), k, -1):
+            word = "-".join(tokens[k:j])
+            if word in controllers or word in references:
+                if word in controllers:
+                    meta.controller = word
+                else:
+                    meta.reference = word
+                break
+        else:
+            j = k + 1
+            tok = tokens[k]
+            if tok in _MODELS:
+                meta.model = tok
+            elif (m := re.fullmatch(r"(\d+(?:\.\d+)?)kz", tok)) and tokens[k - 1] == "ctc":
+                meta.kz_scale = float(m.group(1))
+            elif m := re.fullmatch(r"(?:seed|s)(\d+)", tok):
+                meta.seed = int(m.group(1))
+        k = j
     return meta
 
 

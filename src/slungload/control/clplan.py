@@ -283,7 +283,8 @@ def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_m
 
 def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail):
     from slungload.control.reference import px4_segment_limits
-    from slungload.control.shaping import _MIN_ACROSS, SegmentPlan, _segment_frame, shortest_feasible
+    from slungload.control.shaping import (_MIN_ACROSS, SegmentPlan, _segment_frame, rest_to_rest_time,
+                                           shortest_feasible)
 
     p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     v_max, a_px4, _ = px4_segment_limits(p0, p1, px4)
@@ -300,7 +301,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
     lp = lambda T, smooth=False: _lp(loop, u, n, length, T, b, n_grid, tail, smooth)  # noqa: E731
     a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
     a_lo = min(a_load, acc_u)
-    t_lo = 2.0 * math.sqrt(length / a_lo) if length * a_lo <= v_max**2 else length / v_max + v_max / a_lo
+    t_lo = rest_to_rest_time(length, a_lo, v_max)
     t_hi = 1.1 * t_lo  # the plans land within 10 % of the pendulum's bound (TC1 and TC2); widened if not
     while lp(t_hi) is None:
         t_lo, t_hi = t_hi, t_hi + 2.0 * (t_hi - t_lo)

@@ -438,6 +438,15 @@ def _chain() -> tuple[np.ndarray, np.ndarray]:
     return phi, gamma
 
 
+def rest_to_rest_time(length: float, accel: float, speed: float) -> float:
+    """[s] the fastest rest-to-rest move over ``length`` [m] with |a| <= ``accel`` [m/s^2] and
+    |v| <= ``speed`` [m/s]: bang-bang, with a cruise at ``speed`` when it is reached (the lower end
+    of both time-optimal planners' bisection)."""
+    if length * accel <= speed**2:
+        return 2.0 * math.sqrt(length / accel)
+    return length / speed + speed / accel
+
+
 def shortest_feasible(lp, t_lo: float, t_hi: float) -> float:
     """The shortest duration T in (t_lo, t_hi] with ``lp(T)`` feasible (not None), bisected to
     :data:`OPT_REL_TOL`: ``lp(t_hi)`` must be feasible and ``lp(t_lo)`` not (both planners'
@@ -567,7 +576,7 @@ def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_ac
     c = depth / g
     lp = lambda T, smooth=False: _optimal_lp(T, length, accel, speed, lead_acc, lead_jerk, c,  # noqa: E731
                                              n_grid, smooth)
-    t_lo = 2.0 * math.sqrt(length / accel) if length * accel <= speed**2 else length / speed + speed / accel
+    t_lo = rest_to_rest_time(length, accel, speed)
     t_hi = 1.2 * old.duration
     while lp(t_hi) is None:  # a jerk bound can make the averaged S-curve's duration too short
         t_lo, t_hi = t_hi, 2.0 * t_hi

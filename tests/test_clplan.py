@@ -107,8 +107,9 @@ def test_the_linear_prediction_carries_to_the_point_mass_flight(monkeypatch):
     assert ind["t_m"] <= sc.reference.t_start + plan.duration + 2 * sc.sim.controller_dt
 
 
-@pytest.mark.parametrize("key, value", [("reference.closed_loop", "sdc"), ("reference.closed_loop", 3), ("reference.zeta_margin_deg", -0.1),
-                                        ("reference.zeta_margin_deg", 2.0)])
+@pytest.mark.parametrize("key, value", [("reference.closed_loop", "vc"), ("reference.closed_loop", 3), ("reference.zeta_margin_deg", -0.1),
+                                        ("reference.zeta_margin_deg", 2.0), ("reference.rest_share", 0.0),
+                                        ("reference.rest_share", 1.5), ("reference.plan_drag", "yes")])
 def test_bad_keys_are_refused_by_name(key, value):
     with pytest.raises(ScenarioError, match=key.split(".")[1]):
         load_scenario("tc1", **OVER, **{key: value})
@@ -123,3 +124,137 @@ def test_frontier_points_are_valid_scenarios_and_the_sdc_leads_once():
         assert "sdc.lead" not in FR.overrides_for("closed-loop-optimal", value, "ctc")
         assert f"{value[0]:g} deg" in FR.reference_label("closed-loop-optimal", value)
         load_scenario("tc1", **over)
+
+
+def test_the_stack_model_is_the_attitude_loops_response():
+    """"ctc-stack"'s tilt channel e^{-d s}/(τ s + 1) is fitted to the stack's own discrete attitude
+    model (flightstack.attitude_axis_model) over the band the plans excite; the fit holds there to
+    about 1 % and its Padé realisation to the exact channel to 1e-3."""
+    from slungload.analysis import reference_loop as RL
+    from slungload.control.flightstack import PX4FlightStack, attitude_axis_model, frequency_response
+
+    sc = load_scenario("tc1")
+    model = RL.stack_model(sc)
+    hold = 0.5 * sc.sim.controller_dt
+    assert 0.0 < model.tilt.tau < 0.2 and hold < model.tilt.delay < 0.2
+    assert model.thrust == RL.StackChannel(sc.motor.tau, hold)
+    f = np.linspace(*RL.STACK_FIT_BAND_HZ, 40)
+    s = 2j * np.pi * f
+    exact = np.exp(-s * model.tilt.delay) / (1.0 + s * model.tilt.tau)
+    for axis in (0, 1):
+        Ad, Bd, Cd, Dd, dt = attitude_axis_model(PX4FlightStack(sc, 0), axis)
+        H = frequency_response(Ad, Bd, Cd[:1], Dd[:1], dt, f)[:, 0] * np.exp(-s * hold)
+        assert np.max(np.abs(exact - H)) < 0.015
+    A, b, c = model.tilt.state_space()
+    realised = np.array([c @ np.linalg.solve(si * np.eye(A.shape[0]) - A, b) for si in s])
+    assert np.max(np.abs(realised - exact)) < 1e-3
+
+
+def test_the_stack_loop_with_pure_lags_is_the_lagged_loop(tc1, monkeypatch):
+    """"ctc-stack" (per-vehicle channels in the trim thrust's frame) and "ctc-lag" (one lag on
+    every command component) are two constructions of the same loop when every channel is the
+    same first-order lag: they predict the same flight of a plan."""
+    import slungload.analysis.linear as lin
+    from slungload.analysis import reference_loop as RL
+
+    sc, sh = tc1
+    plan = _plan(sh, 2.0)
+    dt = plan.duration / GRID
+    tau = 0.07
+    monkeypatch.setattr(lin, "default_actuator_lag", lambda _sc: tau)
+    monkeypatch.setattr(RL, "stack_model", lambda _sc: RL.StackModel(RL.StackChannel(tau, 0.0),
+                                                                      RL.StackChannel(tau, 0.0)))
+    swing = []
+    for name in ("ctc-lag", "ctc-stack"):
+        loop = clplan.linear_loop(sc, name)
+        z = clplan.response(loop, plan.u, plan.n, plan.crackles, dt, tail=TAIL)
+        swing.append(z @ clplan._outputs(loop, plan.u, plan.n)["zeta"][0])
+    assert np.max(np.abs(swing[0] - swing[1])) < 1e-9 * np.max(np.abs(swing[0]))
+
+
+def test_the_rest_share_trades_the_plans_length(tc1):
+    """The plan's predicted |[x; z]| after arrival is held to reference.rest_share of the t_m
+    threshold: the whole threshold allows a plan no longer than 0.8 of it."""
+    _, sh = tc1
+    p_max = sh.lead_acc_max
+    T = [clplan.closed_loop_segment(sh.loop, np.zeros(3), np.array([15.0, 0.0, 0.0]), sh.frame[:, 0], 2.0, 0.0,
+                                    sh.px4, p_max, n_grid=GRID, tail=TAIL, rest_share=share).duration
+         for share in (0.8, 1.0)]
+    assert T[1] <= T[0] * (1 + 1e-3)
+
+
+def test_the_sdcs_linear_loop_carries_to_its_point_mass_flight(monkeypatch):
+    """"sdc": the SDC's loop with the reference read as the law reads it (position, velocity,
+    acceleration, jerk, snap). Its plan's predicted swing holds for the SDC's nonlinear point-mass
+    flight (no drag) to 6 %: the law's jerk and snap are backward differences over its periods
+    (the linear loop takes them exact), which overshoots where the plan's swing turns (5 % at
+    TC1's 2°). A wrong reference term (the lead's sign, the feed-forward) misses by tens of %."""
+    monkeypatch.setattr(clplan, "CL_GRID", GRID)
+    monkeypatch.setattr(clplan, "CL_TAIL", TAIL)
+    sc = load_scenario("tc1", **OVER, **{"controller": "sdc", "model": "pointmass", "drag": False,
+                                         "reference.closed_loop": "sdc", "reference.zeta_max_deg": 2.0,
+                                         "sim.t_final": 24.0})
+    sh = Shaper.for_scenario(sc)
+    assert sh.loop.B_hi is not None and np.max(np.real(np.linalg.eigvals(sh.loop.A))) < 0
+    plan = sh.plan(np.zeros(3), np.array([15.0, 0.0, 0.0]))
+    sub = 10
+    z = clplan.response(sh.loop, plan.u, plan.n, np.repeat(plan.crackles, sub), plan.duration / GRID / sub,
+                        tail=10 * sub * TAIL)
+    predicted = math.degrees(np.max(np.abs(z @ clplan._outputs(sh.loop, plan.u, plan.n)["zeta"][0])))
+    ind = compute_indicators(run(sc))
+    assert ind["zeta_max"] == pytest.approx(predicted, rel=0.06)
+
+
+def test_planning_the_drag_predicts_the_point_mass_flight_with_drag(monkeypatch):
+    """reference.plan_drag: the plant's drag on the predicted flight enters the LP as an exogenous
+    input (a fixed point over the plan). The point-mass CTC with its drag (the same model) flies
+    the drag plan to the swing predicted with the drag (between the grid points included) within
+    1 %, where the drag-free prediction of the drag-free plan misses its flight by more than 1.5 %
+    (the load's drag holds it back while it speeds up)."""
+    monkeypatch.setattr(clplan, "CL_GRID", GRID)
+    monkeypatch.setattr(clplan, "CL_TAIL", TAIL)
+    sub = 5
+    miss = {}
+    for drag in (False, True):
+        sc = load_scenario("tc1", **OVER, **{"model": "pointmass", "drag": True, "reference.zeta_max_deg": 2.0,
+                                             "reference.plan_drag": drag, "sim.t_final": 24.0})
+        sh = Shaper.for_scenario(sc)
+        plan = sh.plan(np.zeros(3), np.array([15.0, 0.0, 0.0]))
+        z = clplan.response(sh.loop, plan.u, plan.n, np.repeat(plan.crackles, sub), plan.duration / GRID / sub,
+                            tail=sub * TAIL)
+        zeta = z @ clplan._outputs(sh.loop, plan.u, plan.n)["zeta"][0]
+        if drag:
+            acc = sh.loop.drag_acc(z[:-1, np.r_[3:6, 9:12, 15:18]])
+            zeta = zeta + clplan.drag_offsets(sh.loop, plan.u, plan.n, plan.duration, acc, sub * GRID,
+                                              sub * TAIL)[:, 0]
+        flown = compute_indicators(run(sc))["zeta_max"]
+        miss[drag] = flown / math.degrees(np.max(np.abs(zeta))) - 1.0
+    assert abs(miss[True]) < 0.003  # 0.08 % here
+    assert abs(miss[True]) < 0.5 * abs(miss[False])  # the drag-free plan's drag-free prediction: 0.6 %
+
+
+def test_the_drag_offsets_are_the_loops_response_to_the_drag(tc1):
+    """drag_offsets against a direct simulation of the same loop: a constant push on the load
+    across the plane, held, swings it by the static angle the loop settles to (the offsets'
+    last grid points) and both agree at every grid point."""
+    from scipy.linalg import expm
+
+    sc, sh = tc1
+    loop, u, n = sh.loop, np.array([1.0, 0.0, 0.0]), sh.frame[:, 0]
+    T, K = 14.0, GRID + TAIL
+    acc = np.zeros((K, 9))
+    acc[:, 6:9] = 0.05 * n  # on the load
+    off = clplan.drag_offsets(loop, u, n, T, acc, GRID, TAIL)
+    h = T / GRID
+    Az, _ = clplan._augmented(loop, u)
+    P = np.zeros(Az.shape[0])
+    P[15:18] = 0.05 * n
+    fine = 50
+    E = expm(Az * h / fine)
+    z = np.zeros(Az.shape[0])
+    zeta = [0.0]
+    for _ in range(K):
+        for _ in range(fine):  # midpoint quadrature of the held input over each sub-step
+            z = E @ (z + 0.5 * h / fine * P) + 0.5 * h / fine * P
+        zeta.append(loop.zeta_grad @ z[:18])
+    assert np.allclose(off[:, 0], zeta, rtol=0, atol=1e-4 * np.max(np.abs(zeta)))

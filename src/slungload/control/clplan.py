@@ -34,7 +34,22 @@ law's share, e gains the six applied accelerations a_f,
     ė = A_p e + P a_f - S_p u ṡ,   τ ȧ_f = K_c (e - S_v u ṡ) - a_f                (CL2)
 
 (P places a_f in the v̇ rows; τ → 0 gives (CL1), a test checks it). On TC1 it predicts most of
-what the hi-fi plant adds to the design model's swing on these plans (below). s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
+what the hi-fi plant adds to the design model's swing on these plans (below).
+``"ctc-stack"`` (analysis/reference_loop.py) replaces the lag by the flight stack as it is: per
+vehicle, in the frame of its trim thrust, the tilt (two axes) follows the command through the
+attitude and rate loops, e^{-d s}/(τ s + 1) fitted to the stack's own discrete attitude model
+(τ 0.041 s, d 0.047 s plus half a controller period on TC1; d as an order-3 Padé approximant), the
+thrust magnitude through the motors' lag. Measured on the hi-fi flights, the command-to-force
+response along the move is a lag of 0.045 s after 0.05 s: the first-order 0.05 s lag of
+"ctc-lag" has about half the stack's phase at the swing frequency. ``"sdc"``: the SDC's loop, with
+the reference read as the SDC reads it (position to snap, ``LinearLoop.B_hi``).
+``reference.plan_drag``: the plant's drag (model.pointmass's, ISA density, still air) on the
+predicted flight is an exogenous input of the loop (:func:`drag_offsets`, held over each grid
+step), added to every bounded output; it is evaluated on the last plan's predicted body
+velocities and carried to other durations T by the time scaling (drag ∝ 1/T² at the same grid
+index), ``CL_DRAG_ITER`` passes after the drag-free plan, T bisected again about the last.
+``reference.rest_share`` (default ``CL_REST_SHARE``) is the share of the t_m threshold the
+predicted |[x; z]| may use from the arrival on. s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
 under a piecewise-constant crackle w = s⁽⁵⁾ on N = ``CL_GRID`` equal steps of T/N (the
 reference's acceleration is then continuous, as with the swing-optimal plan, and a controller
 that takes it as feed-forward sees no jump). z = [e; s, ..., s⁗] (23) is discretised exactly
@@ -57,7 +72,7 @@ plan, w = 0 there):
   gave a linear swing of 2.72° between the grid points);
 - terminal: the reference at rest on the target at T (s_N = D, ṡ_N..s⁗_N = 0), and the
   predicted t_m criterion |[x; z]| (ρ, σ, δ_i, ε_i, linear in e and ṡ) at most
-  ``CL_REST_SHARE`` times its threshold 0.25 at k = N..N + M, as |each component| ≤ that over
+  ``reference.rest_share`` (0.8) times its threshold 0.25 at k = N..N + M, as |each component| ≤ that over
   sqrt(n_a), n_a the components the move reaches (6 for TC1: the x-components). Not full rest:
   the CTC's slowest CoG mode (time constant 102 s on TC1) keeps ~0.06 m of ρ and δ_i after any
   plan of reasonable length, well within the criterion; with the tail covering more than one
@@ -95,7 +110,8 @@ from slungload.scenario.spec import G0, PX4Params, ScenarioError
 CL_GRID = 200  # grid steps of the closed-loop-optimal plan (its crackle is constant on each)
 CL_TAIL = 100  # grid steps after the plan's end on which the predicted flight must stay at rest (> 1 swing period)
 CL_TIME_LIMIT = 600.0  # [s] per LP (one takes 1-5 s on TC1); running out is an error, not infeasibility
-CL_REST_SHARE = 0.8  # share of the t_m threshold (MANEUVER_THRESHOLD) the predicted |[x; z]| may use from T on
+CL_DRAG_ITER = 2  # reference.plan_drag: fixed-point passes after the drag-free plan
+CL_REST_SHARE = 0.8  # reference.rest_share's default: the share of the t_m threshold the predicted |[x; z]| may use from T on
 
 
 def _augmented(loop: LinearLoop, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,6 +120,9 @@ def _augmented(loop: LinearLoop, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     Az = np.zeros((ne + 5, ne + 5))
     Az[:ne, :ne] = loop.A
     Az[:ne, ne + 1] = loop.B_ref @ u
+    if loop.B_hi is not None:  # a law reading the reference's acceleration, jerk, snap
+        for m in range(3):
+            Az[:ne, ne + 2 + m] = loop.B_hi[:, :, m] @ u
     for i in range(4):
         Az[ne + i, ne + 1 + i] = 1.0
     bz = np.zeros(ne + 5)
@@ -122,6 +141,9 @@ def _outputs(loop: LinearLoop, u: np.ndarray, n: np.ndarray) -> dict:
     acc = np.zeros((6, nz))
     acc[:, :ne] = loop.acc_e
     acc[:, ne + 1] = loop.acc_v @ u
+    if loop.acc_hi is not None:
+        for m in range(3):
+            acc[:, ne + 2 + m] = loop.acc_hi[:, :, m] @ u
     acc_n = np.vstack([n @ acc[0:3], n @ acc[3:6]])
     acc_u = np.vstack([u @ acc[0:3], u @ acc[3:6]])
     speed = np.zeros((1, nz))
@@ -183,7 +205,44 @@ class Bounds:
 _BSPLINE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # 4th derivative of the unit quartic B-spline on its 5 intervals
 
 
-def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail: int, smooth: bool):
+def drag_offsets(loop: LinearLoop, u, n, T: float, acc: np.ndarray, n_grid: int, tail: int) -> np.ndarray:
+    """(K + 1, n_out) the outputs of _lp's rows driven by an exogenous acceleration acc (K, 9) on
+    [v_1, v_2, v_l], held over each grid step of T/N (the drag; the reference at rest)."""
+    ne = loop.n_e
+    N, K = n_grid, n_grid + tail
+    Az, bz = _augmented(loop, u)
+    Phi = _discrete(Az, bz, T / N)[0]
+    # ∫_0^h e^{A τ} dτ P on the v rows, one matrix exponential of the block [[A h, P h], [0, 0]]
+    from scipy.linalg import expm
+
+    P = np.zeros((Az.shape[0], 9))
+    P[np.r_[3:6, 9:12, 15:18], np.arange(9)] = 1.0
+    Mx = np.zeros((Az.shape[0] + 9, Az.shape[0] + 9))
+    Mx[:Az.shape[0], :Az.shape[0]], Mx[:Az.shape[0], Az.shape[0]:] = Az * (T / N), P * (T / N)
+    Gd = expm(Mx)[:Az.shape[0], Az.shape[0]:]
+    C = _outputs(loop, u, n)
+    rows = _rows(C)
+    z = np.zeros(Az.shape[0])
+    out = np.zeros((K + 1, rows.shape[0]))
+    for k in range(K):
+        z = Phi @ z + Gd @ acc[k]
+        out[k + 1] = rows @ z
+    # the vehicles' accelerations include the drag itself (v̇ = ... + a_d): the acc rows read ė
+    accd = np.zeros((K + 1, rows.shape[0]))
+    accd[:K, 1] = acc[:, 0:3] @ n
+    accd[:K, 2] = acc[:, 3:6] @ n
+    accd[:K, 3] = acc[:, 0:3] @ u
+    accd[:K, 4] = acc[:, 3:6] @ u
+    del ne
+    return out + accd
+
+
+def _rows(C: dict) -> np.ndarray:
+    return np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"], C["ref_acc"], C["jerk"]])
+
+
+def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail: int, smooth: bool,
+        offset: np.ndarray | None = None):
     """Crackles [m/s^5] (n_grid,) of a feasible plan of duration T, or None (module docstring).
 
     Decision variables: the reference's speed ṡ = Σ_j c_j B_j(t), B_j the uniform quartic
@@ -201,7 +260,7 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     Az, bz = _augmented(loop, u)
     Phi, Gam = _discrete(Az, bz, dt)
     C = _outputs(loop, u, n)
-    rows = np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"], C["ref_acc"], C["jerk"]])
+    rows = _rows(C)
     # Markov parameters H_q = rows Φ^{q-1} Γ (response at step q to a unit crackle on step 0), then
     # the response to B_0: HB_q = Σ_i p_i H_{q-i} / dt^4
     H = np.zeros((K + 1, rows.shape[0]))
@@ -219,10 +278,11 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     Y = np.transpose(Y, (0, 2, 1))
     blocks, rhs = [], []
 
-    def bound(sel, k_rows, limit):
+    def bound(sel, k_rows, limit):  # |y + offset| <= limit
         M = Y[k_rows][:, sel, :].reshape(-1, nb) / limit
+        off = np.zeros(M.shape[0]) if offset is None else offset[k_rows][:, sel].reshape(-1) / limit
         blocks.extend([M, -M])
-        rhs.extend([np.ones(M.shape[0])] * 2)
+        rhs.extend([1.0 - off, 1.0 + off])
 
     all_k = np.arange(K + 1)
     bound([0], all_k, b.zeta)
@@ -269,19 +329,47 @@ _CACHE: dict = {}  # the plans computed in this process, by their inputs
 
 def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
                         lead_acc_max: float, jerk_max: float = 0.0, g: float = G0, n_grid: int = CL_GRID,
-                        tail: int = CL_TAIL):
+                        tail: int = CL_TAIL, rest_share: float = CL_REST_SHARE, plan_drag: bool = False):
     """The closed-loop-optimal plan of one rest-to-rest segment, a :class:`shaping.SegmentPlan`
     with no lead (its r is the reference point: p0 + u s(t))."""
     key = (loop.key, tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)),
            float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(jerk_max), float(g), int(n_grid),
-           int(tail))
+           int(tail), float(rest_share), bool(plan_drag))
     if key not in _CACHE:
         _CACHE[key] = _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid,
-                               tail)
+                               tail, rest_share, plan_drag)
     return _CACHE[key]
 
 
-def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail):
+def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
+    """One pass of ``reference.plan_drag``: the plant's drag on the predicted flight of the plan
+    (T0, crackles0) is the LP's exogenous input (:func:`drag_offsets`), carried to any other
+    duration T by the plan's time scaling (velocities ∝ 1/T, the quadratic drag ∝ 1/T², at the same
+    grid index); T is bisected again about T0. Returns (T, crackles)."""
+    from slungload.control.shaping import shortest_feasible
+
+    N, K = n_grid, n_grid + tail
+    z = response(loop, u, n, crackles0, T0 / N, tail=tail)
+    acc0 = loop.drag_acc(z[:K, np.r_[3:6, 9:12, 15:18]])
+
+    def lp(T, smooth=False):
+        off = drag_offsets(loop, u, n, T, acc0 * (T0 / T) ** 2, n_grid, tail)
+        return _lp(loop, u, n, length, T, b, n_grid, tail, smooth, off)
+
+    t_lo, t_hi = 0.97 * T0, 1.03 * T0
+    while lp(t_hi) is None:
+        t_lo, t_hi = t_hi, 1.1 * t_hi
+        if t_hi > 10 * T0:
+            raise RuntimeError(f"closed-loop-optimal: no plan with the drag within {t_hi:.4g} s")
+    while lp(t_lo) is not None:
+        t_hi, t_lo = t_lo, 0.9 * t_lo
+    t_hi = shortest_feasible(lp, t_lo, t_hi)
+    c = lp(t_hi, smooth=True)
+    return t_hi, (lp(t_hi) if c is None else c)
+
+
+def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail,
+             rest_share=CL_REST_SHARE, plan_drag=False):
     from slungload.control.reference import px4_segment_limits
     from slungload.control.shaping import (_MIN_ACROSS, SegmentPlan, _segment_frame, rest_to_rest_time,
                                            shortest_feasible)
@@ -297,7 +385,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
                            np.zeros(1), np.zeros(0))
     acc_u = lead_acc_max / across if across > _MIN_ACROSS else a_px4
     b = Bounds(zeta=math.radians(zeta_b), acc_n=float(lead_acc_max), acc_u=float(acc_u), speed=float(v_max),
-               rest=CL_REST_SHARE * loop.threshold, jerk=float(jerk_max))
+               rest=float(rest_share) * loop.threshold, jerk=float(jerk_max))
     lp = lambda T, smooth=False: _lp(loop, u, n, length, T, b, n_grid, tail, smooth)  # noqa: E731
     a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
     a_lo = min(a_load, acc_u)
@@ -313,5 +401,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
     crackles = lp(t_hi, smooth=True)
     if crackles is None:  # the interior point may stall on the objective this close to the boundary
         crackles = lp(t_hi)
+    for _ in range(CL_DRAG_ITER if plan_drag else 0):  # the drag on the last plan's predicted flight, fixed
+        t_hi, crackles = _with_drag(loop, u, n, length, b, n_grid, tail, t_hi, crackles)
     return SegmentPlan(p0, p1, u, n, 0.0, b.acc_u, math.nan, math.nan, v_max, 0.0, None, float(t_hi),
                        np.linspace(0.0, t_hi, n_grid + 1), crackles)

@@ -675,7 +675,9 @@ class Shaper:
             return clplan.closed_loop_segment(self.loop, p0, p1, self.frame[:, 0], self.spec.zeta_max_deg,
                                               self.spec.zeta_margin_deg, self.px4, p_max, self.spec.jerk_max,
                                               n_grid=clplan.CL_GRID,
-                                              tail=clplan.CL_TAIL)
+                                              tail=clplan.CL_TAIL,
+                                              rest_share=self.spec.rest_share,
+                                              plan_drag=bool(self.spec.plan_drag))
         if self.spec.kind == "swing-optimal":
             return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
                                    self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max,

@@ -78,7 +78,12 @@ SWEEP = {
     # (ζ_max [deg], reference.closed_loop): the time-optimal reference point for the CTC's
     # linearised loop with the flight stack's lag (control/clplan.py), the suspension points at
     # the vehicles' authority; every controller flies the same reference point
-    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.95, "ctc-lag"), (2.0, "ctc-lag")),
+    # (ζ_max, "ctc-stack", reference.rest_share[, reference.plan_drag]): the loop with the flight
+    # stack's attitude loop and dead time modelled (analysis/reference_loop.py), the predicted rest
+    # at the t_m threshold itself, and the plant's drag on the predicted flight planned for
+    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.95, "ctc-lag"), (2.0, "ctc-lag"), (1.93, "ctc-stack", 1.0),
+                            (1.95, "ctc-stack", 1.0), (1.93, "ctc-stack", 1.0, True), (1.94, "ctc-stack", 1.0, True),
+                            (1.96, "ctc-stack", 1.0, True)),
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
                "sdc-governor": (), "closed-loop-optimal": ()}
@@ -93,7 +98,7 @@ REPRODUCE_SWEEP = {
     # SDC 1.75° q 3 with its 0.15 s preview; the CTC's best at the vehicles' authority (1.85° q 30)
     "swing-optimal": ((1.85, 8.0, 0.0), (1.75, 3.0, 0.15), (1.85, 30.0, 0.0, "authority")),
     "sdc-governor": (),
-    "closed-loop-optimal": ((1.9, "ctc-lag"),),
+    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.94, "ctc-stack", 1.0, True)),
 }
 REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
 # [s] reproduce's run lengths: past the slowest t_m of this grid on the full sweep (TC1 32.6 s,
@@ -131,7 +136,9 @@ def reference_label(family: str, value: float) -> str:
         lead = f" lead_acc_max={value[3]}" if len(value) > 3 else ""
         return f"swing-optimal {value[0]:g} deg q={value[1]:g} preview={value[2]:g} s{lead}"
     if family == "closed-loop-optimal":
-        return f"closed-loop-optimal {value[0]:g} deg loop={value[1]} lead_acc_max=authority"
+        rest = f" rest_share={value[2]:g}" if len(value) > 2 else ""
+        drag = " plan_drag" if len(value) > 3 and value[3] else ""
+        return f"closed-loop-optimal {value[0]:g} deg loop={value[1]}{rest}{drag} lead_acc_max=authority"
     return "sdc-governor (step)"
 
 
@@ -160,6 +167,10 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     if family == "closed-loop-optimal":
         over = {"reference.kind": "closed-loop-optimal", "reference.zeta_max_deg": float(value[0]),
                 "reference.closed_loop": value[1], "reference.lead_acc_max": "authority"}
+        if len(value) > 2:
+            over["reference.rest_share"] = float(value[2])
+        if len(value) > 3:
+            over["reference.plan_drag"] = bool(value[3])
         if controller in OWN_LEAD:
             over["sdc.lead"] = 0.0  # the reference is the suspension points' path already: no second lead
         return over

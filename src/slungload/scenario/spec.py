@@ -530,7 +530,7 @@ class LinkParams:
 # --------------------------------------------------------------------------- mission
 # reference.kind and reference.base (the one list: the CLI's --reference choices are these)
 REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal", "closed-loop-optimal")
-CLOSED_LOOPS = ("ctc", "ctc-lag")  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
+CLOSED_LOOPS = ("ctc", "ctc-lag", "ctc-stack", "sdc")  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
 REFERENCE_BASES = ("step", "quintic", "px4")
 LEAD_ACC_MAX_WORDS = ("MPC_ACC_HOR", "authority")  # reference.lead_acc_max's named bounds
 
@@ -573,6 +573,8 @@ class ReferenceSpec:
     lead_acc_max: Any = "MPC_ACC_HOR"
     closed_loop: str = "ctc"  # 'closed-loop-optimal': whose linearised closed loop the plan is made for
     zeta_margin_deg: float = 0.0  # 'closed-loop-optimal': the predicted swing is held below zeta_max_deg minus this [deg]
+    rest_share: float = 0.8  # 'closed-loop-optimal': share of the t_m threshold the predicted |[x; z]| may use from arrival on
+    plan_drag: bool = False  # 'closed-loop-optimal': the plant's drag on the predicted flight planned for (a fixed point)
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -590,6 +592,7 @@ class ReferenceSpec:
         _num(self, "preview", nonneg=True, hi=2.0)
         _choice(self, "closed_loop", set(CLOSED_LOOPS))
         _num(self, "zeta_margin_deg", nonneg=True, hi=30.0)
+        _num(self, "rest_share", positive=True, hi=1.0)
         if not self.zeta_margin_deg < self.zeta_max_deg:
             raise ScenarioError("reference.zeta_margin_deg", self.zeta_margin_deg,
                                 f"must be below reference.zeta_max_deg = {self.zeta_max_deg:g} (it leaves no swing to plan with)")
@@ -601,6 +604,8 @@ class ReferenceSpec:
             _num(self, "lead_acc_max", positive=True, hi=100.0)
         if not isinstance(self.pendulum_lead, (bool, np.bool_)):
             raise ScenarioError("reference.pendulum_lead", self.pendulum_lead, "expected true or false")
+        if not isinstance(self.plan_drag, (bool, np.bool_)):
+            raise ScenarioError("reference.plan_drag", self.plan_drag, "expected true or false")
         _num(self, "t_start", nonneg=True)
         _vec(self, "offset", 3)
         _num(self, "duration", positive=True)

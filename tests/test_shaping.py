@@ -430,3 +430,30 @@ def test_frontier_point_at_the_authority_bound_names_its_key():
     assert "reference.lead_acc_max" not in FR.overrides_for("swing-optimal", (1.85, 8.0, 0.0), "ctc")
     assert "lead_acc_max=authority" in FR.reference_label("swing-optimal", value)
     load_scenario("tc1", **over)  # a valid scenario
+
+
+def test_frontier_seeds_refly_each_best_on_other_seeds_only():
+    """`frontier --seeds N`: each controller's best under the bound is flown again with sim.seed
+    + 1 .. + N and nothing else changed; the spread counts the runs within the bound (a run that
+    missed t_m counts as outside) and gives min / median / max over the usable ones."""
+    from slungload.report.frontier import Point, frontier_plans, seed_plans, seed_spread
+
+    items = frontier_plans("tc1", quick=True)
+    fam, val, _ = items[0]
+    pts = [Point(pl.variant, f, v, "x", "ok", 20.0 + k, 1.9, 10.0) for k, (f, v, pl) in enumerate(items)]
+    plans = seed_plans(items, pts, 2.0, 3)
+    assert len(plans) == 3 * len({p.variant for _, _, p in items})
+    for ctrl, plan in plans:
+        src = next(pl for f, v, pl in items if pl.variant == ctrl and f == fam and v == val)
+        over = dict(plan.overrides)
+        base = load_scenario("tc1").sim.seed  # the sweep's
+        assert over.pop("sim.seed") in (base + 1, base + 2, base + 3)
+        assert over == dict(src.overrides) and plan.tag.startswith(src.tag)
+    best = [p for p in pts if p.family == fam and p.value == val and p.controller == "vc"]
+    extra = [("vc", Point("vc", fam, val, "x", "ok", 21.0, 2.05, 11.0)),
+             ("vc", Point("vc", fam, val, "x", "failed", math.nan, 0.5, math.nan)),
+             ("vc", Point("vc", fam, val, "x", "ok", 19.0, 1.95, 9.0))]
+    sp = seed_spread(best, extra, 2.0)["vc"]
+    assert sp["n"] == 4 and sp["within"] == 2
+    assert sp["zeta_max"] == {"min": 1.9, "median": 1.95, "max": 2.05}
+    assert sp["t_m"]["min"] == 19.0 and sp["t_m"]["max"] == 21.0

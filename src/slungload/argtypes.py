@@ -19,6 +19,17 @@ def positive_int(text: str) -> int:
     return n
 
 
+def nonneg_int(text: str) -> int:
+    """A whole number >= 0 (extra seeds)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 0")
+    return n
+
+
 def scenario_setting(text: str) -> tuple[str, object]:
     """``KEY=VALUE`` for ``--set``: KEY a dotted scenario path (``payload.mass``), VALUE parsed as
     a TOML value (``120.0``, ``[0.0, 10.0, 0.0]``, ``true``, ``"quintic"``); a VALUE that is not

@@ -283,15 +283,71 @@ def points_of(items, records) -> list[Point]:
     return points
 
 
-def summary(points: list[Point], geometry: Geometry, zeta_max: float) -> dict:
-    """The JSON of the issue: bound and the best run per controller under ζ_max."""
+def summary(points: list[Point], geometry: Geometry, zeta_max: float, spread: dict | None = None) -> dict:
+    """The JSON of the issue: bound and the best run per controller under ζ_max (with ``spread``,
+    :func:`seed_spread`'s entry of each controller as its "seeds")."""
     best = []
     for ctrl in CONTROLLERS:
         p = best_under(points, ctrl, zeta_max)
-        best.append({"controller": ctrl, "reference": p.label if p else None,
-                     "t_m": p.t_m if p else None, "zeta_max": p.zeta_max if p else None,
-                     "I_zeta": p.I_zeta if p else None})
+        entry = {"controller": ctrl, "reference": p.label if p else None,
+                 "t_m": p.t_m if p else None, "zeta_max": p.zeta_max if p else None,
+                 "I_zeta": p.I_zeta if p else None}
+        if spread is not None and ctrl in spread:
+            entry["seeds"] = spread[ctrl]
+        best.append(entry)
     return {"zeta_max_deg": float(zeta_max), "bound_s": geometry.move_bound(zeta_max), "best": best}
+
+
+def seed_plans(items, points: list[Point], zeta_max: float, seeds: int) -> list[tuple[str, RunPlan]]:
+    """(controller, RunPlan) of each controller's best under ζ_max flown again on ``sim.seed`` =
+    base + 1 .. base + ``seeds`` (base: the scenario's seed, the sweep's): the same reference,
+    plant and disturbances, other sensor-noise and link-loss draws."""
+    from slungload import load_scenario
+
+    out = []
+    for ctrl in CONTROLLERS:
+        b = best_under(points, ctrl, zeta_max)
+        if b is None:
+            continue
+        plan = next(pl for fam, val, pl in items if pl.variant == ctrl and fam == b.family and val == b.value)
+        base = int(load_scenario(plan.test_case).sim.seed)
+        for k in range(1, seeds + 1):
+            over = tuple(sorted({**dict(plan.overrides), "sim.seed": base + k}.items()))
+            out.append((ctrl, dataclasses.replace(plan, overrides=over, tag=f"{plan.tag}-seed{base + k}")))
+    return out
+
+
+def seed_spread(best: list[Point], extra: list[tuple[str, Point]], zeta_max: float) -> dict:
+    """{controller: {"n", "within", "t_m", "zeta_max", "I_zeta"}}: over the sweep's run of each best
+    and its re-flights on other seeds, how many stay within ζ_max (and meet t_m), and the
+    min/median/max of each indicator over the runs that met t_m."""
+    out = {}
+    for b in best:
+        runs = [b] + [p for c, p in extra if c == b.controller]
+        ok = [p for p in runs if p.usable]
+        stats = {}
+        for key in ("t_m", "zeta_max", "I_zeta"):
+            v = np.array([getattr(p, key) for p in ok])
+            stats[key] = ({"min": float(v.min()), "median": float(np.median(v)), "max": float(v.max())}
+                          if v.size else None)
+        out[b.controller] = {"n": len(runs), "within": sum(p.zeta_max <= zeta_max for p in ok), **stats}
+    return out
+
+
+def fly_seeds(items, points, zeta_max: float, seeds: int, workers: int, progress=None) -> dict:
+    """:func:`seed_spread` of the sweep's ``points`` (from ``items``) with ``seeds`` more seeds each."""
+    from slungload.report.reproduce import execute
+
+    plans = seed_plans(items, points, zeta_max, seeds)
+    records = execute([p for _, p in plans], None, workers=workers, keep_result=False, progress=progress)
+    best = [b for b in (best_under(points, c, zeta_max) for c in CONTROLLERS) if b is not None]
+    extra = []
+    for (ctrl, plan), rec in zip(plans, records):
+        b = next(x for x in best if x.controller == ctrl)
+        ind = rec.indicators
+        extra.append((ctrl, Point(ctrl, b.family, b.value, b.label, rec.status, float(ind.get("t_m", math.nan)),
+                                  float(ind.get("zeta_max", math.nan)), float(ind.get("I_zeta", math.nan)))))
+    return seed_spread(best, extra, zeta_max)
 
 
 # --------------------------------------------------------------------------- figure
@@ -470,7 +526,7 @@ def reproduce_section(items: dict, records, figures_dir: Path, quick: bool = Fal
 
 
 # --------------------------------------------------------------------------- CLI
-def _text(points, geometry, scenario, zeta_max) -> str:
+def _text(points, geometry, scenario, zeta_max, spread: dict | None = None) -> str:
     lines = [f"Swing-time frontier of {scenario} (hi-fi): {len(points)} runs"]
     lines.append(f"  holds and hover no move can save: {geometry.hold_time:g} s; moves across the cable plane: "
                  + ", ".join(f"{d:g} m" for d in geometry.distances))
@@ -495,6 +551,17 @@ def _text(points, geometry, scenario, zeta_max) -> str:
             lines.append(f"  {LABELS[ctrl]:<5} " + (f"{b.t_m:.2f} s ({b.label}; max ζ {b.zeta_max:.3f}°, "
                                                     f"I_ζ {b.I_zeta:.2f} ° s), {b.t_m - floor:+.2f} s from the floor"
                                                     if b else "no run within the bound"))
+        if spread:
+            lines.append(f"The same bests on {max(v['n'] for v in spread.values())} seeds (sim.seed: the sensor noise "
+                         "and link-loss draws; the sweep's run is the first):")
+            for ctrl in CONTROLLERS:
+                sp = spread.get(ctrl)
+                if sp is None:
+                    continue
+                z, t = sp["zeta_max"], sp["t_m"]
+                lines.append(f"  {LABELS[ctrl]:<5} within {zeta_max:g}° on {sp['within']} of {sp['n']}"
+                             + (f"; max ζ {z['min']:.3f} / {z['median']:.3f} / {z['max']:.3f}° (min / median / max),"
+                                f" t_m {t['min']:.2f} / {t['median']:.2f} / {t['max']:.2f} s" if z else "; no run met t_m"))
     return "\n".join(lines)
 
 
@@ -506,9 +573,16 @@ def cmd_frontier(args) -> int:
     geometry = scenario_geometry(sc)
     from slungload.report.reproduce import Progress
 
-    progress = Progress([p for _, _, p in frontier_plans(args.scenario, args.quick)], args.workers)
+    items = frontier_plans(args.scenario, args.quick)
+    progress = Progress([p for _, _, p in items], args.workers)
     progress.announce_compile()
     points = fly_frontier(args.scenario, workers=args.workers, quick=args.quick, progress=progress)
+    zeta = args.zeta_max if args.zeta_max is not None else 2.0
+    spread = None
+    if args.seeds:
+        plans = seed_plans(items, points, zeta, args.seeds)
+        spread = fly_seeds(items, points, zeta, args.seeds, args.workers,
+                           progress=Progress([p for _, p in plans], args.workers))
     out = Path(args.out) if args.out else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -522,17 +596,17 @@ def cmd_frontier(args) -> int:
         plot_fronts(points, geometry, f"{sc.name}: t_m against max ζ and I_ζ, hi-fi",
                     out / f"frontier_{sc.name}.png", args.zeta_max)
         if args.zeta_max is not None:
-            (out / f"frontier_{sc.name}.json").write_text(dumps(summary(points, geometry, args.zeta_max)))
+            (out / f"frontier_{sc.name}.json").write_text(dumps(summary(points, geometry, args.zeta_max, spread)))
     if args.json:
-        zeta = args.zeta_max if args.zeta_max is not None else 2.0
-        print(dumps(summary(points, geometry, zeta)))
+        print(dumps(summary(points, geometry, zeta, spread)))
     else:
-        print(_text(points, geometry, sc.name, args.zeta_max))
+        print(_text(points, geometry, sc.name, args.zeta_max if args.zeta_max is not None or not spread else zeta,
+                    spread))
     return 0
 
 
 def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
-    from slungload.argtypes import positive_int
+    from slungload.argtypes import nonneg_int, positive_int
 
     f = subparsers.add_parser("frontier", help="t_m against swing for every controller and reference family",
                               description="Fly the VC, the CTC, the SDC and the SDC-DOB on every reference family (hi-fi plant)\n"
@@ -548,6 +622,9 @@ def add_frontier_parser(subparsers) -> argparse.ArgumentParser:
     f.add_argument("--out", help="write frontier_<scenario>.{csv,png,json} here")
     f.add_argument("--workers", type=positive_int, default=2, help="parallel runs in a process pool (default 2)")
     f.add_argument("--quick", action="store_true", help="one point per family (tests)")
+    f.add_argument("--seeds", type=nonneg_int, default=0, metavar="N",
+                   help="fly each controller's best under the bound again on N more seeds (sim.seed + 1 .. + N) "
+                        "and report how many stay within it (default 0)")
     f.set_defaults(func=cmd_frontier)
     return f
 

@@ -91,29 +91,17 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     if name == "sdc":
         return _sdc_loop(sc)
     from slungload.analysis.closed_loop import closed_loop, closed_loop_jacobian
-    from slungload.metrics.indicators import MANEUVER_THRESHOLD, swing_angle
-    from slungload.model import pointmass as pm
+    from slungload.metrics.indicators import MANEUVER_THRESHOLD
 
     cl = closed_loop(sc)
     A = closed_loop_jacobian(cl)
-    S_p, S_v = np.zeros((18, 3)), np.zeros((18, 3))
-    for s in (0, 6, 12):
-        S_p[s:s + 3], S_v[s + 3:s + 6] = np.eye(3), np.eye(3)
+    S_p, S_v, V = _selectors()
     B_v = -A @ S_v
     for s in (0, 6, 12):
         B_v[s:s + 3] = 0.0
-    grad = np.zeros(18)
-    step = 1e-6 * max(1.0, float(np.max(np.abs(cl.x_trim))))
-    for i in (0, 1, 2, 6, 7, 8, 12, 13, 14):
-        hi, lo = cl.x_trim.copy(), cl.x_trim.copy()
-        hi[i] += step
-        lo[i] -= step
-        zh = swing_angle(*(lambda q: (q[0], q[2]))(pm.unpack_state(hi)))
-        zl = swing_angle(*(lambda q: (q[0], q[2]))(pm.unpack_state(lo)))
-        grad[i] = (float(zh) - float(zl)) / (2.0 * step)
+    grad = _swing_gradient(cl)
     d = cl.design
     wts = (d.m / d.M, d.m / d.M, d.ml / d.M)
-    V = np.r_[3:6, 9:12]
     if name == "ctc":
         return LinearLoop(A, B_v - S_p, A[V], B_v[V], grad, wts, MANEUVER_THRESHOLD, name)
     if name == "ctc-stack":
@@ -124,10 +112,10 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     # stack's first-order lag τ (analysis.linear.default_actuator_lag): with A_p the plant alone
     # and K_c = (A - A_p)[v̇ rows] the law's share,
     #   ė = A_p e + P a_f - S_p v_r,   τ ȧ_f = K_c (e - S_v v_r) - a_f   (P: a_f into the v̇ rows)
-    from slungload.analysis.linear import default_actuator_lag, plant_linearisation
+    from slungload.analysis.linear import default_actuator_lag
 
     tau = default_actuator_lag(sc)
-    A_p = plant_linearisation(sc).A
+    A_p = _plant_A(sc)
     K_c = A[V] - A_p[V]
     P = np.zeros((18, 6))
     P[V, np.arange(6)] = 1.0
@@ -137,7 +125,7 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     return LinearLoop(A_l, B_l, acc_e, np.zeros((6, 3)), grad, wts, MANEUVER_THRESHOLD, name)
 
 
-PADE_ORDER = 3  # the Padé order of the flight stack's dead time in "ctc-stack" (phase error < 0.1° below 2 Hz on TC1)
+PADE_ORDER = 3  # the Padé order of the flight stack's dead time in "ctc-stack" (|error| < 1e-3 below 2 Hz on TC1, tests)
 STACK_FIT_BAND_HZ = (0.05, 2.0)  # where the attitude loop's response is fitted by a lag and a dead time [Hz]
 
 
@@ -160,13 +148,9 @@ class StackChannel:
             pn = np.array([(-self.delay) ** k * c[k] for k in range(order + 1)][::-1])  # e^{-ds} ≈ P(-ds)/P(ds)
             pd = np.array([self.delay ** k * c[k] for k in range(order + 1)][::-1])
             num, den = np.polymul(num, pn), np.polymul(den, pd)
+        if not self.tau > 0:  # the lag makes the channel strictly proper (no feed-through)
+            raise ValueError(f"flight-stack channel {self}: needs tau > 0")
         A, B, C, D = tf2ss(num, den)
-        if den.size == 1:
-            raise ValueError("a flight-stack channel needs a lag or a dead time (it would be a direct feed-through)")
-        # a lag of relative degree >= 1 has D = 0 only without the Padé factor's feed-through; fold D into the
-        # realisation by output = C x + D u is not allowed here, so keep the lag (τ > 0) whenever a delay is modelled
-        if np.any(np.abs(D) > 1e-12):
-            raise ValueError(f"flight-stack channel {self} has a direct feed-through (needs tau > 0)")
         return np.asarray(A, float), np.asarray(B, float).reshape(-1), np.asarray(C, float).reshape(-1)
 
 

@@ -207,8 +207,8 @@ _BSPLINE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # 4th derivative of the unit q
 
 def drag_offsets(loop: LinearLoop, u, n, T: float, acc: np.ndarray, n_grid: int, tail: int) -> np.ndarray:
     """(K + 1, n_out) the outputs of _lp's rows driven by an exogenous acceleration acc (K, 9) on
-    [v_1, v_2, v_l], held over each grid step of T/N (the drag; the reference at rest)."""
-    ne = loop.n_e
+    [v_1, v_2, v_l], held over each grid step of T/N (the drag; the reference at rest). The jerk
+    rows leave out the drag's own rate (they bound the loop's response only)."""
     N, K = n_grid, n_grid + tail
     Az, bz = _augmented(loop, u)
     Phi = _discrete(Az, bz, T / N)[0]
@@ -233,7 +233,6 @@ def drag_offsets(loop: LinearLoop, u, n, T: float, acc: np.ndarray, n_grid: int,
     accd[:K, 2] = acc[:, 3:6] @ n
     accd[:K, 3] = acc[:, 0:3] @ u
     accd[:K, 4] = acc[:, 3:6] @ u
-    del ne
     return out + accd
 
 
@@ -361,7 +360,7 @@ def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
         t_lo, t_hi = t_hi, 1.1 * t_hi
         if t_hi > 10 * T0:
             raise RuntimeError(f"closed-loop-optimal: no plan with the drag within {t_hi:.4g} s")
-    while lp(t_lo) is not None:
+    while lp(t_lo) is not None and t_lo > 1e-3:
         t_hi, t_lo = t_lo, 0.9 * t_lo
     t_hi = shortest_feasible(lp, t_lo, t_hi)
     c = lp(t_hi, smooth=True)

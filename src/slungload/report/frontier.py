@@ -455,7 +455,10 @@ def best_intro(zeta_max: float, sweep: dict) -> str:
                if sweep is REPRODUCE_SWEEP and REPRODUCE_SKIP else "")
             + f"). The full sweep ({sum(len(v) for v in SWEEP.values())} per controller): "
               "`slungload frontier CASE --zeta-max 2`. Bound: "
-              "2·sqrt(D/(g·tan ζ_max)) per move across the cable plane; t_m floor: the bound plus the holds.")
+              "2·sqrt(D/(g·tan ζ_max)) per move across the cable plane; t_m floor: the bound plus the holds. "
+              "One noise seed per run (the scenario's sim.seed); near the bound the peak swing varies with it "
+              "(the CTC's by ±0.04° on TC1), `slungload frontier CASE --zeta-max 2 --seeds N` flies each best "
+              "on N more seeds.")
 
 
 def best_markdown(rows: list[dict], zeta_max: float, sweep: dict) -> str:

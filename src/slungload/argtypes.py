@@ -8,26 +8,24 @@ from __future__ import annotations
 import argparse
 
 
-def positive_int(text: str) -> int:
-    """A whole number >= 1 (process counts, run counts)."""
+def _whole_at_least(text: str, low: int) -> int:
     try:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 1")
+    if n < low:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= {low}")
     return n
+
+
+def positive_int(text: str) -> int:
+    """A whole number >= 1 (process counts, run counts)."""
+    return _whole_at_least(text, 1)
 
 
 def nonneg_int(text: str) -> int:
     """A whole number >= 0 (extra seeds)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 0")
-    return n
+    return _whole_at_least(text, 0)
 
 
 def scenario_setting(text: str) -> tuple[str, object]:

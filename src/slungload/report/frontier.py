@@ -16,14 +16,17 @@ For each controller (VC, CTC, SDC, SDC-DOB) and each reference family
   points with the suspension points held to the vehicles' authority instead of MPC_ACC_HOR
   (``reference.lead_acc_max = "authority"``, q 30);
 - ``closed-loop-optimal``: the time-optimal reference point for the CTC's linearised closed loop
-  (control/clplan.py; ``reference.closed_loop = "ctc-lag"``, the suspension points at the
-  vehicles' authority) over ζ_max; the SDC flies it with ``sdc.lead = 0`` (the reference is
+  (control/clplan.py; ``reference.closed_loop = "ctc-lag"`` and ``"ctc-stack"``, the latter with
+  ``reference.rest_share = 1`` and with and without ``reference.plan_drag``, the suspension points
+  at the vehicles' authority) over ζ_max; the SDC flies it with ``sdc.lead = 0`` (the reference is
   the suspension points' path, already leading the load);
 - ``sdc-governor``: the SDC's own governed step (one point: the default budgets), the reference
   the old "SDC vs VC" headline gave the SDC alone,
 
 the hi-fi plant is flown (through report/reproduce.py's ``execute``: one process pool) and
-each run reduced to (t_m, max ζ, I_ζ) (metrics/indicators.py). The Pareto fronts (t_m against
+each run reduced to (t_m, max ζ, I_ζ) (metrics/indicators.py). Every run flies the scenario's
+noise seed; ``--seeds N`` flies each controller's best under the bound again on N more seeds
+(:func:`seed_plans`, :func:`seed_spread`): near the bound the peak swing depends on the noise. The Pareto fronts (t_m against
 max ζ and against I_ζ, non-dominated points of each controller over all its runs) are plotted
 with the physical bound: for a move over D across the cable plane at a swing of at most ζ,
 t_m ≥ t_hold + 2 sqrt(D / (g tan ζ)) (summed segment by segment for a waypoint mission, each

@@ -258,3 +258,26 @@ def test_the_drag_offsets_are_the_loops_response_to_the_drag(tc1):
             z = E @ (z + 0.5 * h / fine * P) + 0.5 * h / fine * P
         zeta.append(loop.zeta_grad @ z[:18])
     assert np.allclose(off[:, 0], zeta, rtol=0, atol=1e-4 * np.max(np.abs(zeta)))
+
+
+def test_a_plan_through_the_stack_bounds_the_command_and_its_rate():
+    """"sdc-stack": the SDC reads the reference's snap, so without a bound on the command before
+    the flight stack the time-optimal plan alternates it at the authority (the stack, slower
+    than its linear model above 2 Hz, cannot follow). The LP bounds the command like the
+    vehicles' acceleration and, with reference.jerk_max, its rate (crackle term included): both
+    hold on the linear model, between the grid points to the interpolation error."""
+    sc = load_scenario("tc1", **OVER, **{"controller": "sdc", "reference.closed_loop": "sdc-stack",
+                                         "reference.zeta_max_deg": 2.0, "reference.jerk_max": 40.0})
+    sh = Shaper.for_scenario(sc)
+    assert sh.loop.cmd is not None
+    plan = clplan.closed_loop_segment(sh.loop, np.zeros(3), np.array([15.0, 0.0, 0.0]), sh.frame[:, 0], 2.0, 0.0,
+                                      sh.px4, sh.lead_acc_max, jerk_max=40.0, n_grid=GRID, tail=TAIL)
+    sub = 8
+    dt = plan.duration / GRID / sub
+    z = clplan.response(sh.loop, plan.u, plan.n, np.repeat(plan.crackles, sub), dt, tail=sub * TAIL)
+    C = clplan._outputs(sh.loop, plan.u, plan.n)
+    cmd = z @ C["cmd"].T
+    assert np.max(np.abs(cmd[:, :2])) <= sh.lead_acc_max * 1.01  # across the plane (interpolation: 1 %)
+    rate = np.diff(cmd, axis=0) / dt
+    assert np.max(np.abs(rate)) <= 40.0 * 1.1  # at the grid points exact; between them 7 % on this coarse grid
+    assert np.max(np.abs(rate)) >= 0.5 * 40.0  # the bound is what limits the plan (without jerk_max: 69 m/s^3 here)

@@ -5,8 +5,10 @@ linearisation and the swing metric, which control/ does not import.
 ``reference.closed_loop``: "ctc" (the design model with the CTC), "ctc-lag" (plus one
 first-order lag on the command), "ctc-stack" (plus the flight stack as :func:`stack_model`
 gives it: the attitude loop's lag and dead time across the thrust, the motors along it), "sdc"
-(the SDC with its reference feed-forward, no flight stack). Every loop carries the plant's drag
-model for ``reference.plan_drag`` (:meth:`LinearLoop.drag_acc`)."""
+(the SDC with its reference feed-forward, no flight stack), "sdc-stack" (the SDC through the
+stack). Every loop carries the plant's drag model for ``reference.plan_drag``
+(:meth:`LinearLoop.drag_acc`); the loops with a stack carry the law's command before it
+(``LinearLoop.cmd``), which the plan bounds."""
 from __future__ import annotations
 
 import math
@@ -41,6 +43,9 @@ class LinearLoop:
     B_hi: np.ndarray | None = None  # (n_e, 3, 3): ė's terms in u s̈, u s⃛, u s⁗ (a law that reads the reference's
     acc_hi: np.ndarray | None = None  # (6, 3, 3)   acceleration, jerk and snap, the SDC's feed-forward and lead)
     drag: tuple | None = None  # (x_trim (18,), point-mass parameters with drag, without): the plant's own drag
+    # loops with a flight stack: the law's acceleration command before it, (cmd_e (6, n_e), cmd_chain
+    # (6, 3, 4): per u ṡ .. u s⁗); the plan bounds it as it bounds the vehicles' acceleration
+    cmd: tuple | None = None
 
     def drag_acc(self, v: np.ndarray) -> np.ndarray:
         """The plant's aerodynamic drag [m/s^2] on [v_1, v_2, v_l] (K, 9) at the body velocities
@@ -88,8 +93,8 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     if sc.n_vehicles != 2:
         raise ScenarioError("reference.kind", "closed-loop-optimal",
                             f"the linearised loops are written for two vehicles, the scenario has {sc.n_vehicles}")
-    if name == "sdc":
-        return _sdc_loop(sc)
+    if name in ("sdc", "sdc-stack"):
+        return _sdc_loop(sc, stack=name == "sdc-stack")
     from slungload.analysis.closed_loop import closed_loop, closed_loop_jacobian
     from slungload.metrics.indicators import MANEUVER_THRESHOLD
 
@@ -122,7 +127,10 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     A_l = np.block([[A_p, P], [K_c / tau, -np.eye(6) / tau]])
     B_l = np.vstack([-S_p, -(K_c @ S_v) / tau])
     acc_e = np.hstack([A_p[V], np.eye(6)])
-    return LinearLoop(A_l, B_l, acc_e, np.zeros((6, 3)), grad, wts, MANEUVER_THRESHOLD, name)
+    cmd_chain = np.zeros((6, 3, 4))
+    cmd_chain[:, :, 0] = -K_c @ S_v
+    return LinearLoop(A_l, B_l, acc_e, np.zeros((6, 3)), grad, wts, MANEUVER_THRESHOLD, name,
+                      cmd=(np.hstack([K_c, np.zeros((6, 6))]), cmd_chain))
 
 
 PADE_ORDER = 3  # the Padé order of the flight stack's dead time in "ctc-stack" (|error| < 1e-3 below 2 Hz on TC1, tests)
@@ -223,7 +231,7 @@ def _selectors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return S_p, S_v, np.r_[3:6, 9:12]
 
 
-def _sdc_loop(sc: Scenario) -> LinearLoop:
+def _sdc_loop(sc: Scenario, stack: bool = False) -> LinearLoop:
     """"sdc": the SDC (control/improved.py) on the design-model plant, linearised
     about the trim (analysis.linear.controller_blocks: its feedback and integrals, state
     [x (18), ι_1, ι_2]), with the reference read as the law reads it: its position, velocity,
@@ -233,9 +241,9 @@ def _sdc_loop(sc: Scenario) -> LinearLoop:
 
         ė = A e + Σ_{m=1..4} B_m u s^(m) - S_p u ṡ
 
-    (B_m: the law's command and its integrals' rates per unit reference derivative m). No flight
-    stack: passed through :class:`StackModel` as "ctc-stack" does, the hi-fi SDC flight of its
-    2° plan rang at ±0.2° about the prediction (docs/improved-controller.md), not resolved."""
+    (B_m: the law's command and its integrals' rates per unit reference derivative m).
+    "sdc-stack" passes the command through :class:`StackModel` as "ctc-stack" does (the integrals
+    read the slot error, not the command, so their rows stay)."""
     from slungload.analysis.closed_loop import closed_loop
     from slungload.analysis.linear import continuous_loop, controller_blocks, plant_linearisation
     from slungload.control.improved import SDCDesign, sdc_force_kernel
@@ -271,13 +279,16 @@ def _sdc_loop(sc: Scenario) -> LinearLoop:
     grad = _swing_gradient(cl)
     d = cl.design
     wts = (d.m / d.M, d.m / d.M, d.ml / d.M)
+    if stack:  # the command through the flight stack; the integrals read the slot error, not the command
+        return _through_stack(sc, cl, A, plant.A, [b[V] for b in B], S_p, grad, wts, MANEUVER_THRESHOLD,
+                              "sdc-stack", [b[18:] for b in B])
     B_ref = B[0].copy()
     B_ref[:18] -= S_p
     return LinearLoop(A, B_ref, A[V], B[0][V], grad, wts, MANEUVER_THRESHOLD, "sdc",
                       np.stack(B[1:], axis=2), np.stack([b[V] for b in B[1:]], axis=2))
 
 
-def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name) -> LinearLoop:
+def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name, own_ref=None) -> LinearLoop:
     """A loop whose command reaches the plant through :class:`StackModel`'s channels, per vehicle
     in its trim thrust's frame R_i = [n_1, n_2, n_t] (n_t along ū_i). With A the loop without the
     stack (state e: x (18) then the law's own states), A_p the plant alone, c = K_c e + Σ_m K_m u s^(m)
@@ -287,7 +298,8 @@ def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name) -> Li
         ẋ_ij = A_j x_ij + b_j (R_i^T c_i)_j,   y_ij = c_j^T x_ij
 
     (j = 1, 2 the tilt channel, j = 3 the thrust channel); the law's own states (none for the CTC)
-    keep their rows of A. K_m (None: 0) for m = 1..4, the reference's ṡ, s̈, s⃛, s⁗."""
+    keep their rows of A (and their reference terms ``own_ref``[m], (n_e - 18, 3) each). K_m (None: 0)
+    for m = 1..4, the reference's ṡ, s̈, s⃛, s⁗."""
     n_e = A.shape[0]
     S_p3 = np.zeros((n_e, 3))
     S_p3[:18] = S_p
@@ -324,11 +336,18 @@ def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name) -> Li
     Bm = []
     for m, K in enumerate(K_ref):
         top = np.zeros((n_e, 3))
+        if own_ref is not None:
+            top[18:] = own_ref[m]
         if m == 0:
             top -= S_p3
         bot = np.zeros((n_g, 3)) if K is None else Bg @ K
         Bm.append(np.vstack([top, bot]))
     acc_e = np.hstack([A_pe[V], Cg])
     hi = np.stack(Bm[1:], axis=2)
+    cmd_chain = np.zeros((6, 3, 4))
+    for m, K in enumerate(K_ref):
+        if K is not None:
+            cmd_chain[:, :, m] = K
     return LinearLoop(A_l, Bm[0], acc_e, np.zeros((6, 3)), grad, wts, threshold, name,
-                      None if not np.any(hi) else hi, None)
+                      None if not np.any(hi) else hi, None,
+                      cmd=(np.hstack([K_c, np.zeros((6, n_g))]), cmd_chain))

@@ -42,7 +42,14 @@ attitude and rate loops, e^{-d s}/(τ s + 1) fitted to the stack's own discrete 
 thrust magnitude through the motors' lag. Measured on the hi-fi flights, the command-to-force
 response along the move is a lag of 0.045 s after 0.05 s: the first-order 0.05 s lag of
 "ctc-lag" has about half the stack's phase at the swing frequency. ``"sdc"``: the SDC's loop, with
-the reference read as the SDC reads it (position to snap, ``LinearLoop.B_hi``).
+the reference read as the SDC reads it (position to snap, ``LinearLoop.B_hi``); ``"sdc-stack"``
+the same through the stack. In the loops with a stack ("ctc-lag", "ctc-stack", "sdc-stack") the
+law's command before the stack (``LinearLoop.cmd``) is bounded like the vehicles' acceleration
+and, with ``reference.jerk_max``, so is its rate (the rate the tilt set-point must follow; where
+the law reads the snap the crackle enters it directly): the SDC's time-optimal plan otherwise
+alternates its command at the authority at ~2.5 Hz, where the real stack (rate-limited, slower
+than its fitted model above 2 Hz) does not follow (TC1 2°, no noise: 2.58° flown on a 2° plan;
+2.056° with jerk_max 40, T 14.29 s). The CTC's plans do not reach the command bound (unchanged).
 ``reference.plan_drag``: the plant's drag (model.pointmass's, ISA density, still air) on the
 predicted flight is an exogenous input of the loop (:func:`drag_offsets`, held over each grid
 step), added to every bounded output; it is evaluated on the last plan's predicted body
@@ -163,8 +170,16 @@ def _outputs(loop: LinearLoop, u: np.ndarray, n: np.ndarray) -> dict:
     chain = np.zeros((5, nz))
     chain[:, ne:] = np.eye(5)
     jerk = np.vstack([acc_n, acc_u]) @ Az  # d/dt of the accelerations (no direct crackle term)
-    return {"zeta": zeta, "acc_n": acc_n, "acc_u": acc_u, "speed": speed, "rest": rest, "chain": chain,
-            "ref_acc": ref_acc, "jerk": jerk}
+    out = {"zeta": zeta, "acc_n": acc_n, "acc_u": acc_u, "speed": speed, "rest": rest, "chain": chain,
+           "ref_acc": ref_acc, "jerk": jerk}
+    if loop.cmd is not None:  # the law's command before the flight stack, bounded like the acceleration
+        cmd = np.zeros((6, nz))
+        cmd[:, :ne] = loop.cmd[0]
+        for m in range(4):
+            cmd[:, ne + 1 + m] = loop.cmd[1][:, :, m] @ u
+        out["cmd"] = np.vstack([n @ cmd[0:3], n @ cmd[3:6], u @ cmd[0:3], u @ cmd[3:6]])
+        out["cmd_rate"] = out["cmd"] @ Az  # + the crackle's direct share, out["cmd"][:, ne + 4] w (in _lp)
+    return out
 
 
 def _discrete(Az: np.ndarray, bz: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -237,7 +252,10 @@ def drag_offsets(loop: LinearLoop, u, n, T: float, acc: np.ndarray, n_grid: int,
 
 
 def _rows(C: dict) -> np.ndarray:
-    return np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"], C["ref_acc"], C["jerk"]])
+    """The LP's output rows: 0 ζ, 1-2 acc_n, 3-4 acc_u, 5 speed, 6-23 rest, 24 ref_acc, 25-28 jerk,
+    29-32 the command across and along and 33-36 its rate (loops with a flight stack)."""
+    extra = [C["cmd"], C["cmd_rate"]] if "cmd" in C else []
+    return np.vstack([C["zeta"], C["acc_n"], C["acc_u"], C["speed"], C["rest"], C["ref_acc"], C["jerk"]] + extra)
 
 
 def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail: int, smooth: bool,
@@ -275,6 +293,11 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     kk = np.arange(K + 1)[:, None] - np.arange(nb)[None, :]
     Y = np.where((kk >= 1)[:, :, None], HB[np.clip(kk, 0, K)], 0.0)  # (K+1, nb, n_out)
     Y = np.transpose(Y, (0, 2, 1))
+    if "cmd" in C:  # the command's rate has a direct term in the crackle where the law reads the snap
+        ne = loop.n_e
+        for i, p in enumerate(_BSPLINE):  # crackle on step k per c_j: p_{k-j} / dt^4
+            k = np.arange(nb) + i
+            Y[k, 33:37, np.arange(nb)] += C["cmd"][:, ne + 4][None, :] * p / dt**4
     blocks, rhs = [], []
 
     def bound(sel, k_rows, limit):  # |y + offset| <= limit
@@ -291,6 +314,11 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     bound([24], np.arange(N + 1), b.acc_u)  # the reference point's own acceleration
     if b.jerk > 0:
         bound([25, 26, 27, 28], all_k, b.jerk)
+    if "cmd" in C:
+        bound([29, 30], all_k, b.acc_n)
+        bound([31, 32], all_k, b.acc_u)
+        if b.jerk > 0:  # the rate the tilt set-point must follow
+            bound([33, 34, 35, 36], all_k, b.jerk)
     # |[x; z]| ≤ rest through |each component| ≤ rest/sqrt(n_a), n_a the components the move reaches
     mag = np.max(np.abs(Y[N:K + 1][:, 6:24, :]), axis=(0, 2))
     active = [6 + i for i in np.flatnonzero(mag > 1e-9 * max(float(np.max(mag)), 1e-300))]

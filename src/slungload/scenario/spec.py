@@ -530,7 +530,7 @@ class LinkParams:
 # --------------------------------------------------------------------------- mission
 # reference.kind and reference.base (the one list: the CLI's --reference choices are these)
 REFERENCE_KINDS = ("step", "quintic", "px4", "sdc-governor", "swing-limited", "swing-optimal", "closed-loop-optimal")
-CLOSED_LOOPS = ("ctc", "ctc-lag", "ctc-stack", "sdc")  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
+CLOSED_LOOPS = ("ctc", "ctc-lag", "ctc-stack", "sdc", "sdc-stack")  # reference.closed_loop: whose linearised closed loop 'closed-loop-optimal' plans for
 REFERENCE_BASES = ("step", "quintic", "px4")
 LEAD_ACC_MAX_WORDS = ("MPC_ACC_HOR", "authority")  # reference.lead_acc_max's named bounds
 

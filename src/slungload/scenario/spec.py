@@ -565,7 +565,7 @@ class ReferenceSpec:
     zeta_max_deg: float = 2.0  # 'swing-limited': bound on the load's swing across the cable plane [deg]
     pendulum_lead: bool = True  # 'swing-limited': the reference point leads the load by (h/g) a (False: the load's path)
     lead_acc_ratio: float = 1.0  # 'swing-limited': q, the lead may add q g tan(zeta_max) to the suspension points' acceleration [-]
-    jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane; 'closed-loop-optimal': on the vehicles' predicted jerk [m/s^3] (0: none)
+    jerk_max: float = 0.0  # 'swing-optimal': bound on the reference point's jerk across the plane; 'closed-loop-optimal': on the vehicles' predicted jerk and, in loops with a flight stack, the command's rate [m/s^3] (0: none)
     preview: float = 0.0  # swing planners: the feed-forward a read this far ahead of r, v [s] (0: none)
     # swing planners: bound on the suspension points' acceleration across the cable plane: a number
     # [m/s^2], "MPC_ACC_HOR" (PX4's trajectory-generator limit, the default) or "authority" (the

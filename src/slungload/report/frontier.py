@@ -90,9 +90,11 @@ SWEEP = {
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
                "sdc-governor": (), "closed-loop-optimal": ()}
-# `slungload reproduce`'s reduced grid (11 runs per controller and case instead of 46): points of
-# every family on the full sweep's fronts of TC1 and TC2, and each controller's best at 2° there
-# (VC 1.5° q 8, CTC 1.75° q 8, SDC 1.75° q 3); the full sweep stays `slungload frontier`'s
+# `slungload reproduce`'s reduced grid (13 runs per controller and case instead of 54; TC2 without
+# the closed-loop-optimal pair): points of every family on the full sweep's fronts of TC1 and TC2,
+# and each controller's best at 2° there (VC swing-limited 1.5° q 8, CTC closed-loop-optimal 1.96°
+# ctc-stack with the drag, SDC and SDC-DOB swing-optimal 1.75° q 3 with the preview); the full
+# sweep stays `slungload frontier`'s
 REPRODUCE_SWEEP = {
     "quintic": (12.0, 20.0),
     "px4": (0.7,),
@@ -101,7 +103,7 @@ REPRODUCE_SWEEP = {
     # SDC 1.75° q 3 with its 0.15 s preview; the CTC's best at the vehicles' authority (1.85° q 30)
     "swing-optimal": ((1.85, 8.0, 0.0), (1.75, 3.0, 0.15), (1.85, 30.0, 0.0, "authority")),
     "sdc-governor": (),
-    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.94, "ctc-stack", 1.0, True)),
+    "closed-loop-optimal": ((1.9, "ctc-lag"), (1.96, "ctc-stack", 1.0, True)),
 }
 REPRODUCE_ZETA_MAX = 2.0  # [deg] the bound of reproduce's best-at table (the issue's)
 # [s] reproduce's run lengths: past the slowest t_m of this grid on the full sweep (TC1 32.6 s,

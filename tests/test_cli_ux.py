@@ -108,6 +108,23 @@ def test_compile_message_is_said_once_per_process(monkeypatch, capsys):
     assert sum(isinstance(x, kc._listener_class()) for x in event._registered["numba:compile"]) == 1
 
 
+def test_a_killed_batchs_compile_marker_is_pruned_when_stale(tmp_path, monkeypatch):
+    """A batch's "compiling" marker left by a killed parent is removed by the next claim once it is
+    older than PRUNE_AGE_S; a recent one (a batch still running) stays."""
+    import os
+
+    from slungload import kernel_cache as kc
+
+    monkeypatch.setenv("SLUNGLOAD_CACHE_DIR", str(tmp_path))
+    old, recent = tmp_path / "compiling-1-1", tmp_path / "compiling-2-2"
+    for m in (old, recent):
+        m.write_bytes(b"")
+    t = old.stat().st_mtime - kc.PRUNE_AGE_S - 60.0
+    os.utime(old, (t, t))
+    assert kc._claim("3-3") is True and kc._claim("3-3") is False
+    assert not old.exists() and recent.exists() and (tmp_path / "compiling-3-3").exists()
+
+
 def test_kernel_cached_reads_numbas_own_index():
     from slungload import kernel_cache as kc
     from slungload.rotation import quat_to_rotmat

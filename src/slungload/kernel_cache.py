@@ -239,11 +239,27 @@ def _marker(batch: str) -> Path:
     return cache_root() / f"compiling-{batch}"
 
 
+def _prune_markers(root: Path, now: float | None = None) -> None:
+    """Remove ``compiling-*`` markers untouched for :data:`PRUNE_AGE_S`: a batch whose parent was
+    killed before :func:`release` leaves its marker behind, and nothing else would remove it."""
+    now = time.time() if now is None else now
+    try:
+        for m in root.glob("compiling-*"):
+            try:
+                if now - m.stat().st_mtime > PRUNE_AGE_S:
+                    m.unlink()
+            except OSError:
+                pass
+    except OSError:
+        pass
+
+
 def _claim(batch: str) -> bool:
     """True for the first process of ``batch`` to ask (an O_EXCL marker file); True when that cannot be told."""
     try:
         marker = _marker(batch)
         marker.parent.mkdir(parents=True, exist_ok=True)
+        _prune_markers(marker.parent)
         os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         return True
     except FileExistsError:

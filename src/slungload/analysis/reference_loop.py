@@ -70,7 +70,10 @@ class LinearLoop:
     @property
     def key(self) -> tuple:
         hi = b"" if self.B_hi is None else self.B_hi.tobytes()
-        return (self.name, self.A.tobytes(), self.B_ref.tobytes(), self.zeta_grad.tobytes(), hi)
+        cmd = b"" if self.cmd is None else self.cmd[0].tobytes() + self.cmd[1].tobytes()
+        drag = b"" if self.drag is None else b"".join(np.asarray(x, float).tobytes() for x in self.drag)
+        return (self.name, self.A.tobytes(), self.B_ref.tobytes(), self.zeta_grad.tobytes(), hi, cmd, drag,
+                self.acc_e.tobytes(), self.acc_v.tobytes(), self.weights, self.threshold)
 
 
 def linear_loop(sc: Scenario, name: str = "ctc") -> LinearLoop:

@@ -351,7 +351,6 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     return np.convolve(c, _BSPLINE) / dt**4  # the crackle on each of the N steps [m/s^5]
 
 
-_CACHE: dict = {}  # the plans computed in this process, by their inputs
 
 
 def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
@@ -362,10 +361,11 @@ def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_m
     key = (loop.key, tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)),
            float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(jerk_max), float(g), int(n_grid),
            int(tail), float(rest_share), bool(plan_drag))
-    if key not in _CACHE:
-        _CACHE[key] = _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid,
-                               tail, rest_share, plan_drag)
-    return _CACHE[key]
+    from slungload.control.plancache import memo
+
+    return memo("closed-loop-optimal", key,
+                lambda: _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g,
+                                 n_grid, tail, rest_share, plan_drag))
 
 
 def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):

@@ -542,7 +542,6 @@ def _optimal_lp(T: float, D: float, accel: float, speed: float, lead_acc: float,
     return np.asarray(res.x[ns:ns + nc], dtype=float) * D / dt**5
 
 
-_OPT_CACHE: dict = {}  # the plans computed in this process, by their inputs (each takes seconds)
 
 
 def optimal_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params,
@@ -558,10 +557,10 @@ def optimal_segment(p0, p1, n, depth: float, zeta_max_deg: float, px4: PX4Params
     key = (tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)), float(depth),
            float(zeta_max_deg), px4, bool(pendulum_lead), float(lead_acc_ratio), float(jerk_max), float(g), int(n_grid),
            p_max)
-    if key not in _OPT_CACHE:
-        _OPT_CACHE[key] = _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio,
-                                           jerk_max, g, n_grid, p_max)
-    return _OPT_CACHE[key]
+    from slungload.control.plancache import memo
+
+    return memo("swing-optimal", key, lambda: _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead,
+                                                               lead_acc_ratio, jerk_max, g, n_grid, p_max))
 
 
 def _optimal_segment(p0, p1, n, depth, zeta_max_deg, px4, pendulum_lead, lead_acc_ratio, jerk_max, g, n_grid,

@@ -109,7 +109,8 @@ def test_the_linear_prediction_carries_to_the_point_mass_flight(monkeypatch):
 
 @pytest.mark.parametrize("key, value", [("reference.closed_loop", "vc"), ("reference.closed_loop", 3), ("reference.zeta_margin_deg", -0.1),
                                         ("reference.zeta_margin_deg", 2.0), ("reference.rest_share", 0.0),
-                                        ("reference.rest_share", 1.5), ("reference.plan_drag", "yes")])
+                                        ("reference.rest_share", 1.5), ("reference.plan_drag", "yes"),
+                                        ("reference.rest_swing_deg", -0.1)])
 def test_bad_keys_are_refused_by_name(key, value):
     with pytest.raises(ScenarioError, match=key.split(".")[1]):
         load_scenario("tc1", **OVER, **{key: value})
@@ -281,3 +282,20 @@ def test_a_plan_through_the_stack_bounds_the_command_and_its_rate():
     rate = np.diff(cmd, axis=0) / dt
     assert np.max(np.abs(rate)) <= 40.0 * 1.1  # at the grid points exact; between them 7 % on this coarse grid
     assert np.max(np.abs(rate)) >= 0.5 * 40.0  # the bound is what limits the plan (without jerk_max: 69 m/s^3 here)
+
+
+def test_the_rest_swing_bound_leaves_no_residual_swing(tc1):
+    """reference.rest_swing_deg bounds the predicted swing from the arrival on: the CTC's swing
+    mode is barely damped, so what a plan leaves swinging is still there when a mission's next
+    segment starts (TC2). Without the bound TC1's 2° plan leaves ~0.2° swinging."""
+    _, sh = tc1
+    res = {}
+    for rs in (0.0, 0.05):
+        plan = clplan.closed_loop_segment(sh.loop, np.zeros(3), np.array([15.0, 0.0, 0.0]), sh.frame[:, 0], 2.0, 0.0,
+                                          sh.px4, sh.lead_acc_max, n_grid=GRID, tail=TAIL, rest_swing_deg=rs)
+        z = clplan.response(sh.loop, plan.u, plan.n, plan.crackles, plan.duration / GRID, tail=TAIL)
+        zeta = np.degrees(z @ clplan._outputs(sh.loop, plan.u, plan.n)["zeta"][0])
+        res[rs] = (np.max(np.abs(zeta[GRID:])), plan.duration)
+    assert res[0.05][0] <= 0.05 * (1 + 1e-6)
+    assert res[0.0][0] > 0.1
+    assert res[0.05][1] >= res[0.0][1]  # it costs time, never saves it

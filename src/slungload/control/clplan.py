@@ -215,6 +215,7 @@ class Bounds:
     speed: float  # [m/s] the reference's speed
     rest: float  # [mixed m, m/s] the predicted |[x; z]| from T on (as bounds on its active components)
     jerk: float = 0.0  # [m/s^3] the vehicles' jerk, across the plane and along the segment (0: none)
+    rest_swing: float = 0.0  # [rad] the predicted |ζ| from T on (0: only the swing bound)
 
 
 _BSPLINE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # 4th derivative of the unit quartic B-spline on its 5 intervals
@@ -308,6 +309,8 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
 
     all_k = np.arange(K + 1)
     bound([0], all_k, b.zeta)
+    if b.rest_swing > 0:  # no residual swing from the arrival on (the next segment starts from it)
+        bound([0], np.arange(N, K + 1), b.rest_swing)
     bound([1, 2], all_k, b.acc_n)
     bound([3, 4], all_k, b.acc_u)
     bound([5], np.arange(N + 1), b.speed)
@@ -355,17 +358,18 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
 
 def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
                         lead_acc_max: float, jerk_max: float = 0.0, g: float = G0, n_grid: int = CL_GRID,
-                        tail: int = CL_TAIL, rest_share: float = CL_REST_SHARE, plan_drag: bool = False):
+                        tail: int = CL_TAIL, rest_share: float = CL_REST_SHARE, plan_drag: bool = False,
+                        rest_swing_deg: float = 0.0):
     """The closed-loop-optimal plan of one rest-to-rest segment, a :class:`shaping.SegmentPlan`
     with no lead (its r is the reference point: p0 + u s(t))."""
     key = (loop.key, tuple(np.asarray(p0, float)), tuple(np.asarray(p1, float)), tuple(np.asarray(n, float)),
            float(zeta_max_deg), float(zeta_margin_deg), px4, float(lead_acc_max), float(jerk_max), float(g), int(n_grid),
-           int(tail), float(rest_share), bool(plan_drag))
+           int(tail), float(rest_share), bool(plan_drag), float(rest_swing_deg))
     from slungload.control.plancache import memo
 
     return memo("closed-loop-optimal", key,
                 lambda: _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g,
-                                 n_grid, tail, rest_share, plan_drag))
+                                 n_grid, tail, rest_share, plan_drag, rest_swing_deg))
 
 
 def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
@@ -396,7 +400,7 @@ def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
 
 
 def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail,
-             rest_share=CL_REST_SHARE, plan_drag=False):
+             rest_share=CL_REST_SHARE, plan_drag=False, rest_swing_deg=0.0):
     from slungload.control.reference import px4_segment_limits
     from slungload.control.shaping import (_MIN_ACROSS, SegmentPlan, _segment_frame, rest_to_rest_time,
                                            shortest_feasible)
@@ -412,7 +416,8 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
                            np.zeros(1), np.zeros(0))
     acc_u = lead_acc_max / across if across > _MIN_ACROSS else a_px4
     b = Bounds(zeta=math.radians(zeta_b), acc_n=float(lead_acc_max), acc_u=float(acc_u), speed=float(v_max),
-               rest=float(rest_share) * loop.threshold, jerk=float(jerk_max))
+               rest=float(rest_share) * loop.threshold, jerk=float(jerk_max),
+               rest_swing=math.radians(rest_swing_deg))
     lp = lambda T, smooth=False: _lp(loop, u, n, length, T, b, n_grid, tail, smooth)  # noqa: E731
     a_load = g * math.tan(b.zeta) / across if across > _MIN_ACROSS else a_px4
     a_lo = min(a_load, acc_u)

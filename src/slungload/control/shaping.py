@@ -676,7 +676,8 @@ class Shaper:
                                               n_grid=clplan.CL_GRID,
                                               tail=clplan.CL_TAIL,
                                               rest_share=self.spec.rest_share,
-                                              plan_drag=bool(self.spec.plan_drag))
+                                              plan_drag=bool(self.spec.plan_drag),
+                                              rest_swing_deg=float(self.spec.rest_swing_deg))
         if self.spec.kind == "swing-optimal":
             return optimal_segment(p0, p1, self.frame[:, 0], self.depth, self.spec.zeta_max_deg, self.px4,
                                    self.spec.pendulum_lead, self.spec.lead_acc_ratio, self.spec.jerk_max,

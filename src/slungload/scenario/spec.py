@@ -575,6 +575,7 @@ class ReferenceSpec:
     zeta_margin_deg: float = 0.0  # 'closed-loop-optimal': the predicted swing is held below zeta_max_deg minus this [deg]
     rest_share: float = 0.8  # 'closed-loop-optimal': share of the t_m threshold the predicted |[x; z]| may use from arrival on
     plan_drag: bool = False  # 'closed-loop-optimal': the plant's drag on the predicted flight planned for (a fixed point)
+    rest_swing_deg: float = 0.0  # 'closed-loop-optimal': the predicted |ζ| from the arrival on, at most this [deg] (0: no bound)
     t_start: float = 5.0  # [s]
     offset: Any = (15.0, 0.0, 0.0)  # single move, NED [m]
     duration: float = 10.0  # quintic duration per segment [s]
@@ -593,6 +594,7 @@ class ReferenceSpec:
         _choice(self, "closed_loop", set(CLOSED_LOOPS))
         _num(self, "zeta_margin_deg", nonneg=True, hi=30.0)
         _num(self, "rest_share", positive=True, hi=1.0)
+        _num(self, "rest_swing_deg", nonneg=True, hi=30.0)
         if not self.zeta_margin_deg < self.zeta_max_deg:
             raise ScenarioError("reference.zeta_margin_deg", self.zeta_margin_deg,
                                 f"must be below reference.zeta_max_deg = {self.zeta_max_deg:g} (it leaves no swing to plan with)")

@@ -56,7 +56,10 @@ step), added to every bounded output; it is evaluated on the last plan's predict
 velocities and carried to other durations T by the time scaling (drag ∝ 1/T² at the same grid
 index), ``CL_DRAG_ITER`` passes after the drag-free plan, T bisected again about the last.
 ``reference.rest_share`` (default ``CL_REST_SHARE``) is the share of the t_m threshold the
-predicted |[x; z]| may use from the arrival on. s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
+predicted |[x; z]| may use from the arrival on. ``reference.rest_swing_deg`` (> 0) bounds the
+predicted |ζ| from the arrival on: the t_m criterion does not contain the swing, and the CTC's
+swing mode is barely damped, so a plan may leave ~0.2° swinging that the next segment of a
+mission starts from (TC2: the diagonal segments overshot their 1.9° plans by 0.5° that way). s is a chain of five integrators (s, ṡ, s̈, s⃛, s⁗)
 under a piecewise-constant crackle w = s⁽⁵⁾ on N = ``CL_GRID`` equal steps of T/N (the
 reference's acceleration is then continuous, as with the swing-optimal plan, and a controller
 that takes it as feed-forward sees no jump). z = [e; s, ..., s⁗] (23) is discretised exactly

@@ -86,11 +86,13 @@ SWEEP = {
     # at the t_m threshold itself, and the plant's drag on the predicted flight planned for
     "closed-loop-optimal": ((1.9, "ctc-lag"), (1.95, "ctc-lag"), (2.0, "ctc-lag"), (1.93, "ctc-stack", 1.0),
                             (1.95, "ctc-stack", 1.0), (1.93, "ctc-stack", 1.0, True), (1.94, "ctc-stack", 1.0, True),
-                            (1.96, "ctc-stack", 1.0, True)),
+                            (1.96, "ctc-stack", 1.0, True),
+                            # [, reference.rest_swing_deg]: no residual swing for the mission's next segment (TC2)
+                            (1.75, "ctc-stack", 1.0, False, 0.05), (1.8, "ctc-stack", 1.0, False, 0.05)),
 }
 QUICK_SWEEP = {"quintic": (12.0,), "px4": (0.45,), "swing-limited": ((1.5, 1.0),), "swing-optimal": (),
                "sdc-governor": (), "closed-loop-optimal": ()}
-# `slungload reproduce`'s reduced grid (13 runs per controller and case instead of 54; TC2 without
+# `slungload reproduce`'s reduced grid (13 runs per controller and case instead of 56; TC2 without
 # the closed-loop-optimal pair): points of every family on the full sweep's fronts of TC1 and TC2,
 # and each controller's best at 2° there (VC swing-limited 1.5° q 8, CTC closed-loop-optimal 1.96°
 # ctc-stack with the drag, SDC and SDC-DOB swing-optimal 1.75° q 3 with the preview); the full
@@ -143,7 +145,8 @@ def reference_label(family: str, value: float) -> str:
     if family == "closed-loop-optimal":
         rest = f" rest_share={value[2]:g}" if len(value) > 2 else ""
         drag = " plan_drag" if len(value) > 3 and value[3] else ""
-        return f"closed-loop-optimal {value[0]:g} deg loop={value[1]}{rest}{drag} lead_acc_max=authority"
+        swing = f" rest_swing={value[4]:g} deg" if len(value) > 4 else ""
+        return f"closed-loop-optimal {value[0]:g} deg loop={value[1]}{rest}{drag}{swing} lead_acc_max=authority"
     return "sdc-governor (step)"
 
 
@@ -176,6 +179,8 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
             over["reference.rest_share"] = float(value[2])
         if len(value) > 3:
             over["reference.plan_drag"] = bool(value[3])
+        if len(value) > 4:
+            over["reference.rest_swing_deg"] = float(value[4])
         if controller in OWN_LEAD:
             over["sdc.lead"] = 0.0  # the reference is the suspension points' path already: no second lead
         return over
@@ -484,10 +489,11 @@ def best_html(rows: list[dict], zeta_max: float, sweep: dict) -> str:
 
 
 REPRODUCE_CASES = ("tc1", "tc2")
-# families reproduce leaves out of a case: TC2's closed-loop-optimal plan is an LP per segment
-# (minutes in every worker process) and its flight exceeds the 2° bound (the CTC peaks at 2.46°,
-# docs/improved-controller.md), so it is no point of that case's front at 2°; `slungload frontier
-# tc2` flies it
+# families reproduce leaves out of a case: TC2's closed-loop-optimal plans are an LP per segment
+# (minutes per plan, 12 with the drag) and reproduce's two points exceed the 2° bound there (each
+# segment leaves its swing to the next: the CTC peaks at 2.46° on ctc-lag 1.9°); `slungload
+# frontier tc2` flies the whole family, with the rest_swing points that hold it (74.39 s at 1.969°,
+# docs/improved-controller.md)
 REPRODUCE_SKIP = {"tc2": ("closed-loop-optimal",)}
 
 

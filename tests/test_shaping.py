@@ -457,3 +457,15 @@ def test_frontier_seeds_refly_each_best_on_other_seeds_only():
     assert sp["n"] == 4 and sp["within"] == 2
     assert sp["zeta_max"] == {"min": 1.9, "median": 1.95, "max": 2.05}
     assert sp["t_m"]["min"] == 19.0 and sp["t_m"]["max"] == 21.0
+
+
+def test_a_mission_frontier_flies_no_drag_plan():
+    """The drag plan's fixed point re-plans every segment of a mission three times (minutes per
+    TC2 plan): TC2's frontier leaves the plan_drag points out, TC1's flies them."""
+    from slungload.report.frontier import frontier_plans
+
+    def drag_points(case):
+        return sum(dict(p.overrides).get("reference.plan_drag", False) for _f, _v, p in frontier_plans(case))
+
+    assert drag_points("tc1") > 0 and drag_points("tc2") == 0
+    assert len(frontier_plans("tc1")) - len(frontier_plans("tc2")) == drag_points("tc1")

@@ -187,6 +187,12 @@ def overrides_for(family: str, value: float, controller: str) -> dict:
     raise ValueError(f"family = {family!r}: expected one of {', '.join(SWEEP)}")
 
 
+def _is_mission(scenario: str) -> bool:
+    from slungload import load_scenario
+
+    return len(load_scenario(scenario).reference.waypoints) > 0
+
+
 def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS, sweep: dict | None = None,
                    t_final: float | None = None) -> list[tuple[str, float, RunPlan]]:
     """(family, value, RunPlan) of every run of one scenario's frontier (``sweep``: default
@@ -194,9 +200,15 @@ def frontier_plans(scenario: str, quick: bool = False, controllers=CONTROLLERS, 
     if sweep is None:
         sweep = QUICK_SWEEP if quick else SWEEP
     out = []
+    mission = _is_mission(scenario)
     for ctrl in controllers:
         for family, values in sweep.items():
             for value in values:
+                if mission and family == "closed-loop-optimal" and len(value) > 3 and value[3]:
+                    # a mission flies no plan_drag point: the fixed point re-plans every segment
+                    # three times (12 min for TC2's on the 2-core machine, 1 for TC1's move), and
+                    # on TC2 it overshot more than the drag-free plan (2.71° at 1.94°)
+                    continue
                 over = overrides_for(family, value, ctrl)
                 v = "-".join(x if isinstance(x, str) else f"{x:g}" for x in value) \
                     if isinstance(value, tuple) else f"{value:g}"

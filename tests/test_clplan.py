@@ -152,22 +152,34 @@ def test_the_stack_model_is_the_attitude_loops_response():
 
 
 def test_the_stack_loop_with_pure_lags_is_the_lagged_loop(tc1, monkeypatch):
-    """"ctc-stack" (per-vehicle channels in the trim thrust's frame) and "ctc-lag" (one lag on
-    every command component) are two constructions of the same loop when every channel is the
-    same first-order lag: they predict the same flight of a plan."""
+    """The loops through the stack (per-vehicle channels in the trim thrust's frame, "ctc-lag"
+    with every channel one first-order lag) against (CL2) written out in world axes (one lag on
+    every command component, clplan's docstring): two constructions of the same loop, they predict
+    the same flight of a plan."""
+    from dataclasses import replace
+
     import slungload.analysis.linear as lin
     from slungload.analysis import reference_loop as RL
+    from slungload.analysis.closed_loop import closed_loop, closed_loop_jacobian
 
     sc, sh = tc1
     plan = _plan(sh, 2.0)
     dt = plan.duration / GRID
     tau = 0.07
     monkeypatch.setattr(lin, "default_actuator_lag", lambda _sc: tau)
-    monkeypatch.setattr(RL, "stack_model", lambda _sc: RL.StackModel(RL.StackChannel(tau, 0.0),
-                                                                      RL.StackChannel(tau, 0.0)))
+    lag = clplan.linear_loop(sc, "ctc-lag")
+    # (CL2): ė = A_p e + P a_f - S_p u ṡ,   τ ȧ_f = K_c (e - S_v u ṡ) - a_f
+    A = closed_loop_jacobian(closed_loop(sc))
+    A_p = lin.plant_linearisation(sc).A
+    S_p, S_v, V = RL._selectors()
+    K_c = A[V] - A_p[V]
+    P = np.zeros((18, 6))
+    P[V, np.arange(6)] = 1.0
+    cl2 = replace(lag, A=np.block([[A_p, P], [K_c / tau, -np.eye(6) / tau]]),
+                  B_ref=np.vstack([-S_p, -(K_c @ S_v) / tau]), acc_e=np.hstack([A_p[V], np.eye(6)]),
+                  cmd=(np.hstack([K_c, np.zeros((6, 6))]), lag.cmd[1]))
     swing = []
-    for name in ("ctc-lag", "ctc-stack"):
-        loop = clplan.linear_loop(sc, name)
+    for loop in (lag, cl2):
         z = clplan.response(loop, plan.u, plan.n, plan.crackles, dt, tail=TAIL)
         swing.append(z @ clplan._outputs(loop, plan.u, plan.n)["zeta"][0])
     assert np.max(np.abs(swing[0] - swing[1])) < 1e-9 * np.max(np.abs(swing[0]))

@@ -112,28 +112,16 @@ def _linear_loop(sc: Scenario, name: str) -> LinearLoop:
     wts = (d.m / d.M, d.m / d.M, d.ml / d.M)
     if name == "ctc":
         return LinearLoop(A, B_v - S_p, A[V], B_v[V], grad, wts, MANEUVER_THRESHOLD, name)
-    if name == "ctc-stack":
-        A_p = _plant_A(sc)
-        return _through_stack(sc, cl, A, A_p, [-(A[V] - A_p[V]) @ S_v, None, None, None], S_p, grad, wts,
-                              MANEUVER_THRESHOLD, name)
-    # "ctc-lag": the vehicles' acceleration a_f follows the CTC's command through the flight
-    # stack's first-order lag τ (analysis.linear.default_actuator_lag): with A_p the plant alone
-    # and K_c = (A - A_p)[v̇ rows] the law's share,
-    #   ė = A_p e + P a_f - S_p v_r,   τ ȧ_f = K_c (e - S_v v_r) - a_f   (P: a_f into the v̇ rows)
-    from slungload.analysis.linear import default_actuator_lag
-
-    tau = default_actuator_lag(sc)
     A_p = _plant_A(sc)
-    K_c = A[V] - A_p[V]
-    P = np.zeros((18, 6))
-    P[V, np.arange(6)] = 1.0
-    A_l = np.block([[A_p, P], [K_c / tau, -np.eye(6) / tau]])
-    B_l = np.vstack([-S_p, -(K_c @ S_v) / tau])
-    acc_e = np.hstack([A_p[V], np.eye(6)])
-    cmd_chain = np.zeros((6, 3, 4))
-    cmd_chain[:, :, 0] = -K_c @ S_v
-    return LinearLoop(A_l, B_l, acc_e, np.zeros((6, 3)), grad, wts, MANEUVER_THRESHOLD, name,
-                      cmd=(np.hstack([K_c, np.zeros((6, 6))]), cmd_chain))
+    if name == "ctc-stack":
+        model = stack_model(sc)
+    else:  # "ctc-lag": one first-order lag τ on every component of the command (CL2)
+        from slungload.analysis.linear import default_actuator_lag
+
+        lag = StackChannel(float(default_actuator_lag(sc)), 0.0)
+        model = StackModel(lag, lag)
+    return _through_stack(sc, cl, A, A_p, [-(A[V] - A_p[V]) @ S_v, None, None, None], S_p, grad, wts,
+                          MANEUVER_THRESHOLD, name, model=model)
 
 
 PADE_ORDER = 3  # the Padé order of the flight stack's dead time in "ctc-stack" (|error| < 1e-3 below 2 Hz on TC1, tests)
@@ -151,7 +139,9 @@ class StackChannel:
         """(A, B, C) of the lag times the order-``order`` Padé approximant of the dead time."""
         from scipy.signal import tf2ss
 
-        den = np.array([self.tau, 1.0]) if self.tau > 0 else np.array([1.0])
+        if not self.tau > 0:  # the lag makes the channel strictly proper (no feed-through)
+            raise ValueError(f"flight-stack channel {self}: needs tau > 0")
+        den = np.array([self.tau, 1.0])
         num = np.array([1.0])
         if self.delay > 0 and order > 0:
             c = [math.factorial(2 * order - k) * math.factorial(order)
@@ -159,8 +149,6 @@ class StackChannel:
             pn = np.array([(-self.delay) ** k * c[k] for k in range(order + 1)][::-1])  # e^{-ds} ≈ P(-ds)/P(ds)
             pd = np.array([self.delay ** k * c[k] for k in range(order + 1)][::-1])
             num, den = np.polymul(num, pn), np.polymul(den, pd)
-        if not self.tau > 0:  # the lag makes the channel strictly proper (no feed-through)
-            raise ValueError(f"flight-stack channel {self}: needs tau > 0")
         A, B, C, D = tf2ss(num, den)
         return np.asarray(A, float), np.asarray(B, float).reshape(-1), np.asarray(C, float).reshape(-1)
 
@@ -291,7 +279,8 @@ def _sdc_loop(sc: Scenario, stack: bool = False) -> LinearLoop:
                       np.stack(B[1:], axis=2), np.stack([b[V] for b in B[1:]], axis=2))
 
 
-def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name, own_ref=None) -> LinearLoop:
+def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name, own_ref=None,
+                   model: StackModel | None = None) -> LinearLoop:
     """A loop whose command reaches the plant through :class:`StackModel`'s channels, per vehicle
     in its trim thrust's frame R_i = [n_1, n_2, n_t] (n_t along ū_i). With A the loop without the
     stack (state e: x (18) then the law's own states), A_p the plant alone, c = K_c e + Σ_m K_m u s^(m)
@@ -302,12 +291,12 @@ def _through_stack(sc, cl, A, A_p, K_ref, S_p, grad, wts, threshold, name, own_r
 
     (j = 1, 2 the tilt channel, j = 3 the thrust channel); the law's own states (none for the CTC)
     keep their rows of A (and their reference terms ``own_ref``[m], (n_e - 18, 3) each). K_m (None: 0)
-    for m = 1..4, the reference's ṡ, s̈, s⃛, s⁗."""
+    for m = 1..4, the reference's ṡ, s̈, s⃛, s⁗. ``model``: the stack (default :func:`stack_model`'s)."""
     n_e = A.shape[0]
     S_p3 = np.zeros((n_e, 3))
     S_p3[:18] = S_p
     _, _, V = _selectors()
-    model = stack_model(sc)
+    model = stack_model(sc) if model is None else model
     A_pe = np.zeros((n_e, n_e))
     A_pe[:18, :18] = A_p
     K_c = A[V] - A_pe[V]  # (6, n_e): the law's acceleration command per unit e

@@ -186,14 +186,16 @@ def _outputs(loop: LinearLoop, u: np.ndarray, n: np.ndarray) -> dict:
 
 
 def _discrete(Az: np.ndarray, bz: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Φ = e^{A dt}, Γ = ∫_0^dt e^{A τ} dτ b (zero-order hold), one matrix exponential."""
+    """Φ = e^{A dt}, Γ = ∫_0^dt e^{A τ} dτ b (zero-order hold), one matrix exponential; b (n,) or
+    (n, m) (Γ of the same shape)."""
     from scipy.linalg import expm
 
     n = Az.shape[0]
-    Mx = np.zeros((n + 1, n + 1))
-    Mx[:n, :n], Mx[:n, n] = Az * dt, bz * dt
+    B = np.asarray(bz, float).reshape(n, -1)
+    Mx = np.zeros((n + B.shape[1], n + B.shape[1]))
+    Mx[:n, :n], Mx[:n, n:] = Az * dt, B * dt
     E = expm(Mx)
-    return E[:n, :n], E[:n, n]
+    return E[:n, :n], E[:n, n:].reshape(np.shape(bz))
 
 
 def response(loop: LinearLoop, u, n, crackles, dt: float, tail: int = 0) -> np.ndarray:
@@ -229,16 +231,10 @@ def drag_offsets(loop: LinearLoop, u, n, T: float, acc: np.ndarray, n_grid: int,
     [v_1, v_2, v_l], held over each grid step of T/N (the drag; the reference at rest). The jerk
     rows leave out the drag's own rate (they bound the loop's response only)."""
     N, K = n_grid, n_grid + tail
-    Az, bz = _augmented(loop, u)
-    Phi = _discrete(Az, bz, T / N)[0]
-    # ∫_0^h e^{A τ} dτ P on the v rows, one matrix exponential of the block [[A h, P h], [0, 0]]
-    from scipy.linalg import expm
-
-    P = np.zeros((Az.shape[0], 9))
+    Az, _ = _augmented(loop, u)
+    P = np.zeros((Az.shape[0], 9))  # the acceleration into the v rows
     P[np.r_[3:6, 9:12, 15:18], np.arange(9)] = 1.0
-    Mx = np.zeros((Az.shape[0] + 9, Az.shape[0] + 9))
-    Mx[:Az.shape[0], :Az.shape[0]], Mx[:Az.shape[0], Az.shape[0]:] = Az * (T / N), P * (T / N)
-    Gd = expm(Mx)[:Az.shape[0], Az.shape[0]:]
+    Phi, Gd = _discrete(Az, P, T / N)
     C = _outputs(loop, u, n)
     rows = _rows(C)
     z = np.zeros(Az.shape[0])
@@ -357,8 +353,6 @@ def _lp(loop: LinearLoop, u, n, D: float, T: float, b: Bounds, n_grid: int, tail
     return np.convolve(c, _BSPLINE) / dt**4  # the crackle on each of the N steps [m/s^5]
 
 
-
-
 def closed_loop_segment(loop: LinearLoop, p0, p1, n, zeta_max_deg: float, zeta_margin_deg: float, px4: PX4Params,
                         lead_acc_max: float, jerk_max: float = 0.0, g: float = G0, n_grid: int = CL_GRID,
                         tail: int = CL_TAIL, rest_share: float = CL_REST_SHARE, plan_drag: bool = False,
@@ -380,8 +374,6 @@ def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
     (T0, crackles0) is the LP's exogenous input (:func:`drag_offsets`), carried to any other
     duration T by the plan's time scaling (velocities ∝ 1/T, the quadratic drag ∝ 1/T², at the same
     grid index); T is bisected again about T0. Returns (T, crackles)."""
-    from slungload.control.shaping import shortest_feasible
-
     N, K = n_grid, n_grid + tail
     z = response(loop, u, n, crackles0, T0 / N, tail=tail)
     acc0 = loop.drag_acc(z[:K, np.r_[3:6, 9:12, 15:18]])
@@ -397,16 +389,24 @@ def _with_drag(loop, u, n, length, b, n_grid, tail, T0, crackles0):
             raise RuntimeError(f"closed-loop-optimal: no plan with the drag within {t_hi:.4g} s")
     while lp(t_lo) is not None and t_lo > 1e-3:
         t_hi, t_lo = t_lo, 0.9 * t_lo
-    t_hi = shortest_feasible(lp, t_lo, t_hi)
-    c = lp(t_hi, smooth=True)
-    return t_hi, (lp(t_hi) if c is None else c)
+    return _shortest_plan(lp, t_lo, t_hi)
+
+
+def _shortest_plan(lp, t_lo: float, t_hi: float):
+    """(T, crackles): the shortest feasible duration in the bracket (shaping.shortest_feasible) and
+    its plan with the least peak crackle, or any feasible one where the interior point stalls on
+    that objective this close to the boundary."""
+    from slungload.control.shaping import shortest_feasible
+
+    T = shortest_feasible(lp, t_lo, t_hi)
+    crackles = lp(T, smooth=True)
+    return T, (lp(T) if crackles is None else crackles)
 
 
 def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, jerk_max, g, n_grid, tail,
              rest_share=CL_REST_SHARE, plan_drag=False, rest_swing_deg=0.0):
     from slungload.control.reference import px4_segment_limits
-    from slungload.control.shaping import (_MIN_ACROSS, SegmentPlan, _segment_frame, rest_to_rest_time,
-                                           shortest_feasible)
+    from slungload.control.shaping import _MIN_ACROSS, SegmentPlan, _segment_frame, rest_to_rest_time
 
     p0, p1, n, length, u, across = _segment_frame(p0, p1, n)
     v_max, a_px4, _ = px4_segment_limits(p0, p1, px4)
@@ -432,10 +432,7 @@ def _segment(loop, p0, p1, n, zeta_max_deg, zeta_margin_deg, px4, lead_acc_max, 
             raise ScenarioError("reference.zeta_max_deg", zeta_max_deg, "no closed-loop-optimal plan within 10^4 s")
     while lp(t_lo) is not None and t_lo > 1e-3:  # the bound is the pendulum's: not a proof for the loop
         t_hi, t_lo = t_lo, 0.5 * t_lo
-    t_hi = shortest_feasible(lp, t_lo, t_hi)
-    crackles = lp(t_hi, smooth=True)
-    if crackles is None:  # the interior point may stall on the objective this close to the boundary
-        crackles = lp(t_hi)
+    t_hi, crackles = _shortest_plan(lp, t_lo, t_hi)
     for _ in range(CL_DRAG_ITER if plan_drag else 0):  # the drag on the last plan's predicted flight, fixed
         t_hi, crackles = _with_drag(loop, u, n, length, b, n_grid, tail, t_hi, crackles)
     return SegmentPlan(p0, p1, u, n, 0.0, b.acc_u, math.nan, math.nan, v_max, 0.0, None, float(t_hi),

@@ -443,16 +443,18 @@ def test_frontier_seeds_refly_each_best_on_other_seeds_only():
     pts = [Point(pl.variant, f, v, "x", "ok", 20.0 + k, 1.9, 10.0) for k, (f, v, pl) in enumerate(items)]
     plans = seed_plans(items, pts, 2.0, 3)
     assert len(plans) == 3 * len({p.variant for _, _, p in items})
-    for ctrl, plan in plans:
-        src = next(pl for f, v, pl in items if pl.variant == ctrl and f == fam and v == val)
+    for f_, v_, plan in plans:
+        assert (f_, v_) == (fam, val)  # the family and value of the best, as frontier_plans gives them
+        src = next(pl for f, v, pl in items if pl.variant == plan.variant and f == fam and v == val)
         over = dict(plan.overrides)
         base = load_scenario("tc1").sim.seed  # the sweep's
         assert over.pop("sim.seed") in (base + 1, base + 2, base + 3)
         assert over == dict(src.overrides) and plan.tag.startswith(src.tag)
     best = [p for p in pts if p.family == fam and p.value == val and p.controller == "vc"]
-    extra = [("vc", Point("vc", fam, val, "x", "ok", 21.0, 2.05, 11.0)),
-             ("vc", Point("vc", fam, val, "x", "failed", math.nan, 0.5, math.nan)),
-             ("vc", Point("vc", fam, val, "x", "ok", 19.0, 1.95, 9.0))]
+    extra = [Point("vc", fam, val, "x", "ok", 21.0, 2.05, 11.0),
+             Point("vc", fam, val, "x", "failed", math.nan, 0.5, math.nan),
+             Point("vc", fam, val, "x", "ok", 19.0, 1.95, 9.0),
+             Point("ctc", fam, val, "x", "ok", 18.0, 1.0, 9.0)]  # another controller's: not counted
     sp = seed_spread(best, extra, 2.0)["vc"]
     assert sp["n"] == 4 and sp["within"] == 2
     assert sp["zeta_max"] == {"min": 1.9, "median": 1.95, "max": 2.05}

@@ -320,10 +320,10 @@ def summary(points: list[Point], geometry: Geometry, zeta_max: float, spread: di
     return {"zeta_max_deg": float(zeta_max), "bound_s": geometry.move_bound(zeta_max), "best": best}
 
 
-def seed_plans(items, points: list[Point], zeta_max: float, seeds: int) -> list[tuple[str, RunPlan]]:
-    """(controller, RunPlan) of each controller's best under ζ_max flown again on ``sim.seed`` =
-    base + 1 .. base + ``seeds`` (base: the scenario's seed, the sweep's): the same reference,
-    plant and disturbances, other sensor-noise and link-loss draws."""
+def seed_plans(items, points: list[Point], zeta_max: float, seeds: int) -> list[tuple[str, object, RunPlan]]:
+    """(family, value, RunPlan) as :func:`frontier_plans` gives them: each controller's best under
+    ζ_max flown again on ``sim.seed`` = base + 1 .. base + ``seeds`` (base: the scenario's seed,
+    the sweep's): the same reference, plant and disturbances, other sensor-noise and link-loss draws."""
     from slungload import load_scenario
 
     out = []
@@ -335,17 +335,17 @@ def seed_plans(items, points: list[Point], zeta_max: float, seeds: int) -> list[
         base = int(load_scenario(plan.test_case).sim.seed)
         for k in range(1, seeds + 1):
             over = tuple(sorted({**dict(plan.overrides), "sim.seed": base + k}.items()))
-            out.append((ctrl, dataclasses.replace(plan, overrides=over, tag=f"{plan.tag}-seed{base + k}")))
+            out.append((b.family, b.value, dataclasses.replace(plan, overrides=over, tag=f"{plan.tag}-seed{base + k}")))
     return out
 
 
-def seed_spread(best: list[Point], extra: list[tuple[str, Point]], zeta_max: float) -> dict:
+def seed_spread(best: list[Point], extra: list[Point], zeta_max: float) -> dict:
     """{controller: {"n", "within", "t_m", "zeta_max", "I_zeta"}}: over the sweep's run of each best
-    and its re-flights on other seeds, how many stay within ζ_max (and meet t_m), and the
+    and its re-flights on other seeds (``extra``), how many stay within ζ_max (and meet t_m), and the
     min/median/max of each indicator over the runs that met t_m."""
     out = {}
     for b in best:
-        runs = [b] + [p for c, p in extra if c == b.controller]
+        runs = [b] + [p for p in extra if p.controller == b.controller]
         ok = [p for p in runs if p.usable]
         stats = {}
         for key in ("t_m", "zeta_max", "I_zeta"):
@@ -356,20 +356,13 @@ def seed_spread(best: list[Point], extra: list[tuple[str, Point]], zeta_max: flo
     return out
 
 
-def fly_seeds(items, points, zeta_max: float, seeds: int, workers: int, progress=None) -> dict:
-    """:func:`seed_spread` of the sweep's ``points`` (from ``items``) with ``seeds`` more seeds each."""
+def fly_seeds(seed_items, points: list[Point], zeta_max: float, workers: int, progress=None) -> dict:
+    """:func:`seed_spread` of the sweep's ``points`` and the flights of ``seed_items`` (:func:`seed_plans`)."""
     from slungload.report.reproduce import execute
 
-    plans = seed_plans(items, points, zeta_max, seeds)
-    records = execute([p for _, p in plans], None, workers=workers, keep_result=False, progress=progress)
+    records = execute([p for _, _, p in seed_items], None, workers=workers, keep_result=False, progress=progress)
     best = [b for b in (best_under(points, c, zeta_max) for c in CONTROLLERS) if b is not None]
-    extra = []
-    for (ctrl, plan), rec in zip(plans, records):
-        b = next(x for x in best if x.controller == ctrl)
-        ind = rec.indicators
-        extra.append((ctrl, Point(ctrl, b.family, b.value, b.label, rec.status, float(ind.get("t_m", math.nan)),
-                                  float(ind.get("zeta_max", math.nan)), float(ind.get("I_zeta", math.nan)))))
-    return seed_spread(best, extra, zeta_max)
+    return seed_spread(best, points_of(seed_items, records), zeta_max)
 
 
 # --------------------------------------------------------------------------- figure
@@ -606,9 +599,9 @@ def cmd_frontier(args) -> int:
     zeta = args.zeta_max if args.zeta_max is not None else 2.0
     spread = None
     if args.seeds:
-        plans = seed_plans(items, points, zeta, args.seeds)
-        spread = fly_seeds(items, points, zeta, args.seeds, args.workers,
-                           progress=Progress([p for _, p in plans], args.workers))
+        seed_items = seed_plans(items, points, zeta, args.seeds)
+        spread = fly_seeds(seed_items, points, zeta, args.workers,
+                           progress=Progress([p for _, _, p in seed_items], args.workers))
     out = Path(args.out) if args.out else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -626,8 +619,7 @@ def cmd_frontier(args) -> int:
     if args.json:
         print(dumps(summary(points, geometry, zeta, spread)))
     else:
-        print(_text(points, geometry, sc.name, args.zeta_max if args.zeta_max is not None or not spread else zeta,
-                    spread))
+        print(_text(points, geometry, sc.name, zeta if spread else args.zeta_max, spread))
     return 0
 
 

@@ -59,3 +59,24 @@ def test_the_loop_key_carries_the_drag_model():
     k1 = linear_loop(load_scenario("tc1"), "ctc").key
     k2 = linear_loop(load_scenario("tc1", **{"payload.drag_coefficient": 1.3}), "ctc").key
     assert k1[:4] == k2[:4] and k1 != k2
+
+
+def test_old_plan_directories_are_pruned_as_the_kernels_are(tmp_path, monkeypatch):
+    """A planner change starts a new plans-<hash> directory; the old ones go as the kernels' do:
+    the newest KEEP stay, the rest once PRUNE_AGE_S untouched; the one in use is touched."""
+    import os
+
+    from slungload import kernel_cache as kc
+
+    old = [tmp_path / f"plans-{k:016x}" for k in range(kc.KEEP + 2)]
+    for k, d in enumerate(old):
+        d.mkdir()
+        t = 1e9 + k  # long ago, the later ones newer
+        os.utime(d, (t, t))
+    current = tmp_path / "plans-current"
+    monkeypatch.setattr(plancache, "plan_dir", lambda: current)
+    monkeypatch.setattr(plancache, "_MEMO", {})
+    monkeypatch.setattr(plancache, "_TOUCHED", set())
+    plancache.memo("swing-optimal", ("k",), lambda: 1.0)
+    left = sorted(p.name for p in tmp_path.glob("plans-*"))
+    assert left == sorted([current.name] + [d.name for d in old[-(kc.KEEP - 1):]])

@@ -92,9 +92,11 @@ def cache_root() -> Path:
     return Path(base) / "slungload"
 
 
-def _prune(root: Path, current: Path) -> None:
+def _prune(root: Path, current: Path, pattern: str = "numba-*") -> None:
+    """Remove the ``pattern`` siblings of ``current`` beyond the newest :data:`KEEP` untouched for
+    :data:`PRUNE_AGE_S` (the kernels' directories; the planners' too, control/plancache.py)."""
     try:
-        dirs = sorted((d for d in root.glob("numba-*") if d.is_dir() and d != current),
+        dirs = sorted((d for d in root.glob(pattern) if d.is_dir() and d != current),
                       key=lambda d: d.stat().st_mtime, reverse=True)
         now = time.time()
         for d in dirs[KEEP - 1:]:

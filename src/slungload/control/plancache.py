@@ -11,7 +11,8 @@ or ``~/.cache/slungload``); ``<hash>`` covers the planners' own source files
 (:data:`PLANNER_FILES`), so a change to how plans are made starts an empty directory, while a
 change to the plant or the controller changes the key itself (the loop's matrices are in it).
 ``SLUNGLOAD_PLAN_CACHE=off`` keeps plans in memory only. A file that cannot be read is computed
-again; a directory that cannot be written leaves the plan in memory only.
+again; a directory that cannot be written leaves the plan in memory only. Older ``plans-*``
+directories are pruned as the kernels' are (the newest four kept, the rest once 6 hours untouched).
 """
 from __future__ import annotations
 
@@ -46,12 +47,33 @@ def plan_dir() -> Path | None:
     return cache_root() / f"plans-{planner_source_hash()}"
 
 
+_TOUCHED: set = set()
+
+
+def _in_use(where: Path) -> None:
+    """Once per process and directory: mark it in use and prune its old siblings, as the
+    kernels' directories are (:func:`slungload.kernel_cache._prune`)."""
+    if where in _TOUCHED:
+        return
+    _TOUCHED.add(where)
+    from slungload.kernel_cache import _prune
+
+    try:
+        if where.is_dir():
+            os.utime(where)
+    except OSError:
+        pass
+    _prune(where.parent, where, "plans-*")
+
+
 def memo(kind: str, key: tuple, compute: Callable[[], object]):
     """The plan of ``key`` (module docstring); ``kind`` names the planner."""
     k = (kind, key)
     if k in _MEMO:
         return _MEMO[k]
     where = plan_dir()
+    if where is not None:
+        _in_use(where)
     path = None if where is None else where / f"{kind}-{hashlib.sha256(repr(key).encode()).hexdigest()[:32]}.pkl"
     if path is not None and path.is_file():
         try:

@@ -375,12 +375,9 @@ def _sdc_force(i, r_i, v_i, r_l, v_l, ref_s, iota_i, c, lead_w, lead_w_dot):
         na += c[_C_N + k] * ref_s[6 + k]
         nj += c[_C_N + k] * ref_s[9 + k]
         ns += c[_C_N + k] * ref_s[12 + k]
-    lead = c[_C_LEAD] * na  # ℓ
-    lead_dot = c[_C_LEAD] * nj  # ℓ̇
+    lead = c[_C_LEAD] * na + lead_w  # ℓ
+    lead_dot = c[_C_LEAD] * nj + lead_w_dot  # ℓ̇
     lead_dd = c[_C_LEAD] * ns  # ℓ̈
-    if lead_w != 0.0 or lead_w_dot != 0.0:
-        lead += lead_w
-        lead_dot += lead_w_dot
     s = lead
     sd = lead_dot
     cb = _C_HEAD + _V_SIZE * i + _V_CBAR

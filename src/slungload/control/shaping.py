@@ -131,12 +131,13 @@ its reference.
     t_m ≈ 5 + 13.70 = 18.70 s.
 
 ``reference.kind = "closed-loop-optimal"`` (``zeta_max_deg``, ``zeta_margin_deg``, ``closed_loop``,
-``lead_acc_max``, ``jerk_max``)
+``lead_acc_max``, ``jerk_max``, ``rest_share``, ``rest_swing_deg``, ``plan_drag``)
     Not the pendulum's plan but the reference point's, made for the controller's linearised closed
-    loop (``"ctc"``: the design model with the CTC; ``"ctc-lag"``: with the flight stack's
-    first-order lag), an LP over a quartic B-spline speed profile with the predicted swing, the
-    vehicles' acceleration (and jerk), the speed and the predicted |[x; z]| after arrival bounded:
-    :mod:`slungload.control.clplan` derives it. Tabulated as the kinds above (no pendulum lead:
+    loop (``"ctc"``: the design model with the CTC; ``"ctc-lag"``: with a first-order lag for the
+    flight stack; ``"ctc-stack"``: with the stack's attitude loop and dead time; ``"sdc"``,
+    ``"sdc-stack"``: the SDC's, without and with the stack), an LP over a quartic B-spline speed
+    profile with the predicted swing, the vehicles' acceleration (and jerk), the speed and the
+    predicted |[x; z]| after arrival bounded: :mod:`slungload.control.clplan` derives it. Tabulated as the kinds above (no pendulum lead:
     the plan's r is the reference point itself).
 
 ``reference.preview`` = τ (both swing planners)

@@ -24,7 +24,8 @@ the RMS of |r_ref - r_CoG| after the start. Beside it the closed-loop swing mode
 ratio of the linearised coupled loop (analysis/evaluation.py ``evaluate``: the sampled loop with the
 link delay and the actuator lag, what ``slungload tune`` and ``slungload analyze`` compute);
 the linearisation has no model of the VC's PX4 cascade, so the VC has none. "sdc-dob" is the SDC
-with its disturbance observers (control/improved.py ``_observe_into``): the same gains, plus each
+with its disturbance observers (control/improved.py ``_observe_load_into``, ``_observe_share_into``):
+the same gains, plus each
 vehicle's estimate of the external force on the load (its suspension follows the acceleration
 that force gives the load) and on its own share of the formation (cancelled).
 """

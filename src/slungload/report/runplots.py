@@ -303,9 +303,8 @@ def _flatten(d: dict) -> dict:
 def _meta_from_name(stem: str) -> RunMeta:
     """Read what the file name says: ``tc1-hifi-vc`` (run --out), ``tc1-ctc-0.8kz-quintic``
     (reproduce), ``...-seed3`` / ``...-s3``."""
-    from slungload.scenario.loader import shipped_scenarios
-
     from slungload.control import registry
+    from slungload.scenario.loader import shipped_scenarios
     from slungload.scenario.spec import REFERENCE_KINDS
 
     meta = RunMeta(name=stem)
